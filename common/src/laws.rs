@@ -1,0 +1,620 @@
+//! Every control law of the paper behind one interface (spec S3–S6).
+//!
+//! A law is built once from a [`Design`] with [`build`] and then stepped with one
+//! [`Measurement`] per sample. `step` allocates nothing, never panics on finite input, and does
+//! only the arithmetic the law needs: all gains are precomputed. Adding a law is one struct, one
+//! [`LawKind`] arm and one arm in [`build`]; the processes never look at law names.
+
+use nalgebra::{
+    Cholesky, DMatrix, DVector, Dyn, Matrix2, RowVector2, RowVector3, Vector2, Vector3,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::design::{Design, c_a_pow};
+use crate::error::{DesignError, finite};
+use crate::qp::{Hildreth, QpSettings};
+
+/// The laws the product implements (CLI names in [`LawKind::name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LawKind {
+    /// Predictive PID, paper eq. 32–33 (M = 0 gains, measured errors).
+    Ppid,
+    /// Exact GPC equivalent in PID form (β of M = 0 plus γ·Δu(k−1)).
+    PpidEq,
+    /// Bank of M = Np predictive PIDs on model-predicted errors.
+    PpidBank,
+    /// Unconstrained GPC with the precomputed gain on the observer state.
+    Gpc,
+    /// Unconstrained GPC with the precomputed gain on the measured state.
+    GpcState,
+    /// Unconstrained GPC solved on line each sample (Cholesky of H computed once).
+    GpcOnline,
+    /// Constrained GPC: Hildreth QP with amplitude and rate limits, observer state.
+    Cgpc,
+}
+
+impl LawKind {
+    /// All laws in the order reports list them.
+    pub const ALL: [LawKind; 7] = [
+        LawKind::Ppid,
+        LawKind::PpidEq,
+        LawKind::PpidBank,
+        LawKind::Gpc,
+        LawKind::GpcState,
+        LawKind::GpcOnline,
+        LawKind::Cgpc,
+    ];
+
+    /// CLI name.
+    pub fn name(self) -> &'static str {
+        match self {
+            LawKind::Ppid => "ppid",
+            LawKind::PpidEq => "ppid-eq",
+            LawKind::PpidBank => "ppid-bank",
+            LawKind::Gpc => "gpc",
+            LawKind::GpcState => "gpc-state",
+            LawKind::GpcOnline => "gpc-online",
+            LawKind::Cgpc => "cgpc",
+        }
+    }
+
+    /// Parses a CLI name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.name() == s)
+    }
+
+    /// A stable number for logs and the wire.
+    pub fn code(self) -> u32 {
+        Self::ALL.iter().position(|&l| l == self).unwrap_or(0) as u32 + 1
+    }
+}
+
+impl std::fmt::Display for LawKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Amplitude and rate limits of `cgpc` (spec S6.2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Limits {
+    /// Lower torque limit.
+    pub umin: f64,
+    /// Upper torque limit.
+    pub umax: f64,
+    /// Lower limit of Δu (< 0).
+    pub dumin: f64,
+    /// Upper limit of Δu (> 0).
+    pub dumax: f64,
+}
+
+impl Limits {
+    /// The reference vectors' limits: |u| ≤ 8, |Δu| ≤ 0.4.
+    pub const VECTORS: Limits = Limits {
+        umin: -8.0,
+        umax: 8.0,
+        dumin: -0.4,
+        dumax: 0.4,
+    };
+
+    /// Validates umin < umax, Δumin < 0 < Δumax, all finite.
+    pub fn new(umin: f64, umax: f64, dumin: f64, dumax: f64) -> Result<Self, DesignError> {
+        finite("u-min", umin)?;
+        finite("u-max", umax)?;
+        finite("du-min", dumin)?;
+        finite("du-max", dumax)?;
+        if umin >= umax {
+            return Err(DesignError::TorqueLimits { umin, umax });
+        }
+        if dumin >= 0.0 {
+            return Err(DesignError::RateMin(dumin));
+        }
+        if dumax <= 0.0 {
+            return Err(DesignError::RateMax(dumax));
+        }
+        Ok(Self {
+            umin,
+            umax,
+            dumin,
+            dumax,
+        })
+    }
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self::VECTORS
+    }
+}
+
+/// Options a law may need beyond the design.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LawConfig {
+    /// Limits (used by `cgpc`).
+    pub limits: Limits,
+    /// QP stopping rule (used by `cgpc`).
+    pub qp: QpSettings,
+}
+
+/// One sample delivered to a law at time k.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measurement {
+    /// Reference r(k).
+    pub r: f64,
+    /// Measured output y(k) = Cp x(k).
+    pub y: f64,
+    /// Measured state x(k) = [θ, θ̇] (used by full-state laws only).
+    pub x: [f64; 2],
+}
+
+/// What a law decided at time k.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Actuation {
+    /// Torque u(k).
+    pub u: f64,
+    /// Δu(k) = u(k) − u(k−1).
+    pub du: f64,
+    /// QP sweeps this sample (0 without a QP).
+    pub qp_sweeps: u32,
+    /// The QP hit its iteration limit this sample.
+    pub qp_limit_hit: bool,
+}
+
+/// The interface of every law.
+pub trait ControlLaw: Send + std::fmt::Debug {
+    /// Computes u(k) from one measurement and advances the law's internal state (its observer,
+    /// its error history) to k + 1. Allocation-free.
+    fn step(&mut self, m: &Measurement) -> Actuation;
+    /// Returns to the state before the first sample (u(−1) = 0, observer at 0).
+    fn reset(&mut self);
+    /// Which law this is.
+    fn kind(&self) -> LawKind;
+}
+
+/// Builds `kind` from `design` (all gains precomputed here, off the real-time path).
+pub fn build(
+    kind: LawKind,
+    design: &Design,
+    cfg: &LawConfig,
+) -> Result<Box<dyn ControlLaw>, DesignError> {
+    let beta = [design.pid_beta[0], design.pid_beta[1], design.pid_beta[2]];
+    Ok(match kind {
+        LawKind::Ppid => Box::new(Ppid {
+            beta,
+            e1: 0.0,
+            e2: 0.0,
+            u: 0.0,
+        }),
+        LawKind::PpidEq => Box::new(PpidEq {
+            beta,
+            gamma: design.gamma_eq,
+            y1: 0.0,
+            y2: 0.0,
+            du1: 0.0,
+            u: 0.0,
+            started: false,
+        }),
+        LawKind::PpidBank => Box::new(PpidBank::new(design)),
+        LawKind::Gpc => Box::new(Gpc {
+            ky: design.ky,
+            kmpc: design.kmpc,
+            obs: Observer::new(design),
+            u: 0.0,
+        }),
+        LawKind::GpcState => Box::new(GpcState {
+            ky: design.ky,
+            kmpc: design.kmpc,
+            x_prev: None,
+            u: 0.0,
+        }),
+        LawKind::GpcOnline => Box::new(GpcOnline::new(design)?),
+        LawKind::Cgpc => Box::new(Cgpc::new(design, cfg)?),
+    })
+}
+
+/// Checks a measurement before it reaches a law (non-finite values are refused upstream).
+pub fn check_measurement(m: &Measurement) -> Result<(), DesignError> {
+    finite("r", m.r)?;
+    finite("y", m.y)?;
+    finite("theta", m.x[0])?;
+    finite("theta_dot", m.x[1])?;
+    Ok(())
+}
+
+/// The observer of spec S4 (prediction form on the 2-state plant).
+#[derive(Debug, Clone)]
+pub struct Observer {
+    ap: Matrix2<f64>,
+    bp: Vector2<f64>,
+    cp: RowVector2<f64>,
+    l: Vector2<f64>,
+    xhat: Vector2<f64>,
+    xhat_prev: Vector2<f64>,
+}
+
+impl Observer {
+    /// An observer at x̂(0) = 0 (x̂(−1) := x̂(0)).
+    pub fn new(d: &Design) -> Self {
+        Self {
+            ap: d.ap,
+            bp: d.bp,
+            cp: d.cp,
+            l: d.l_ob,
+            xhat: Vector2::zeros(),
+            xhat_prev: Vector2::zeros(),
+        }
+    }
+
+    /// X̂(k) = [x̂(k) − x̂(k−1); y(k)].
+    #[inline]
+    pub fn augmented(&self, y: f64) -> Vector3<f64> {
+        let dx = self.xhat - self.xhat_prev;
+        Vector3::new(dx[0], dx[1], y)
+    }
+
+    /// x̂(k+1) = Ap x̂(k) + Bp u(k) + L (y(k) − Cp x̂(k)).
+    #[inline]
+    pub fn update(&mut self, y: f64, u: f64) {
+        let innov = y - (self.cp * self.xhat)[0];
+        let next = self.ap * self.xhat + self.bp * u + self.l * innov;
+        self.xhat_prev = self.xhat;
+        self.xhat = next;
+    }
+
+    /// Back to x̂ = 0.
+    pub fn reset(&mut self) {
+        self.xhat = Vector2::zeros();
+        self.xhat_prev = Vector2::zeros();
+    }
+
+    /// The current estimate x̂(k).
+    pub fn estimate(&self) -> [f64; 2] {
+        [self.xhat[0], self.xhat[1]]
+    }
+}
+
+#[derive(Debug)]
+struct Ppid {
+    beta: [f64; 3],
+    e1: f64,
+    e2: f64,
+    u: f64,
+}
+
+impl ControlLaw for Ppid {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        let e = m.r - m.y;
+        let du = self.beta[0] * e + self.beta[1] * self.e1 + self.beta[2] * self.e2;
+        self.e2 = self.e1;
+        self.e1 = e;
+        self.u += du;
+        Actuation {
+            u: self.u,
+            du,
+            ..Default::default()
+        }
+    }
+    fn reset(&mut self) {
+        (self.e1, self.e2, self.u) = (0.0, 0.0, 0.0);
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::Ppid
+    }
+}
+
+#[derive(Debug)]
+struct PpidEq {
+    beta: [f64; 3],
+    gamma: f64,
+    y1: f64,
+    y2: f64,
+    du1: f64,
+    u: f64,
+    started: bool,
+}
+
+impl ControlLaw for PpidEq {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        if !self.started {
+            (self.y1, self.y2, self.started) = (m.y, m.y, true);
+        }
+        let du = self.beta[0] * (m.r - m.y)
+            + self.beta[1] * (m.r - self.y1)
+            + self.beta[2] * (m.r - self.y2)
+            + self.gamma * self.du1;
+        self.y2 = self.y1;
+        self.y1 = m.y;
+        self.du1 = du;
+        self.u += du;
+        Actuation {
+            u: self.u,
+            du,
+            ..Default::default()
+        }
+    }
+    fn reset(&mut self) {
+        (self.y1, self.y2, self.du1, self.u, self.started) = (0.0, 0.0, 0.0, 0.0, false);
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::PpidEq
+    }
+}
+
+/// The bank Σ_{i=0..M} Σ_d β_d ê(k+i−d) collapsed to its coefficients (exact, constant cost):
+/// measured errors e(k), e(k−1), e(k−2) weigh `cm`; the predicted errors r − C Aʲ X(k), j ≥ 1,
+/// add `cr`·r − `w`·X(k).
+#[derive(Debug)]
+struct PpidBank {
+    cm: [f64; 3],
+    cr: f64,
+    w: RowVector3<f64>,
+    e1: f64,
+    e2: f64,
+    x_prev: Option<[f64; 2]>,
+    u: f64,
+}
+
+impl PpidBank {
+    fn new(d: &Design) -> Self {
+        let a_inv = d.a_inv();
+        let m = d.bank_m as i64;
+        let beta = d.bank_beta;
+        let mut cm = [0.0; 3];
+        let mut cr = 0.0;
+        let mut w = RowVector3::zeros();
+        for j in -2..=m {
+            // c_j = Σ_{d: 0 ≤ j + d ≤ M} β_d
+            let cj: f64 = (0..3i64)
+                .filter(|dd| (0..=m).contains(&(j + dd)))
+                .map(|dd| beta[dd as usize])
+                .sum();
+            if j <= 0 {
+                cm[(-j) as usize] += cj;
+            } else {
+                cr += cj;
+                w += c_a_pow(&d.c, &d.a, &a_inv, j) * cj;
+            }
+        }
+        Self {
+            cm,
+            cr,
+            w,
+            e1: 0.0,
+            e2: 0.0,
+            x_prev: None,
+            u: 0.0,
+        }
+    }
+}
+
+impl ControlLaw for PpidBank {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        let xp = self.x_prev.unwrap_or(m.x);
+        let xa = Vector3::new(m.x[0] - xp[0], m.x[1] - xp[1], m.y);
+        let e = m.r - m.y;
+        let du = self.cm[0] * e + self.cm[1] * self.e1 + self.cm[2] * self.e2 + self.cr * m.r
+            - (self.w * xa)[0];
+        self.e2 = self.e1;
+        self.e1 = e;
+        self.x_prev = Some(m.x);
+        self.u += du;
+        Actuation {
+            u: self.u,
+            du,
+            ..Default::default()
+        }
+    }
+    fn reset(&mut self) {
+        (self.e1, self.e2, self.x_prev, self.u) = (0.0, 0.0, None, 0.0);
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::PpidBank
+    }
+}
+
+#[derive(Debug)]
+struct Gpc {
+    ky: f64,
+    kmpc: RowVector3<f64>,
+    obs: Observer,
+    u: f64,
+}
+
+impl ControlLaw for Gpc {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        let xa = self.obs.augmented(m.y);
+        let du = self.ky * m.r - (self.kmpc * xa)[0];
+        self.u += du;
+        self.obs.update(m.y, self.u);
+        Actuation {
+            u: self.u,
+            du,
+            ..Default::default()
+        }
+    }
+    fn reset(&mut self) {
+        self.obs.reset();
+        self.u = 0.0;
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::Gpc
+    }
+}
+
+#[derive(Debug)]
+struct GpcState {
+    ky: f64,
+    kmpc: RowVector3<f64>,
+    x_prev: Option<[f64; 2]>,
+    u: f64,
+}
+
+impl ControlLaw for GpcState {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        let xp = self.x_prev.unwrap_or(m.x);
+        let xa = Vector3::new(m.x[0] - xp[0], m.x[1] - xp[1], m.y);
+        let du = self.ky * m.r - (self.kmpc * xa)[0];
+        self.x_prev = Some(m.x);
+        self.u += du;
+        Actuation {
+            u: self.u,
+            du,
+            ..Default::default()
+        }
+    }
+    fn reset(&mut self) {
+        (self.x_prev, self.u) = (None, 0.0);
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::GpcState
+    }
+}
+
+/// GPC solved on line: E = r·1 − F X̂, then H ΔU = Φᵀ E by the Cholesky factor of H.
+#[derive(Debug)]
+struct GpcOnline {
+    f: DMatrix<f64>,
+    phi: DMatrix<f64>,
+    chol: Cholesky<f64, Dyn>,
+    err: DVector<f64>,
+    rhs: DVector<f64>,
+    obs: Observer,
+    u: f64,
+}
+
+impl GpcOnline {
+    fn new(d: &Design) -> Result<Self, DesignError> {
+        let chol =
+            d.h.clone()
+                .cholesky()
+                .ok_or(DesignError::SingularHessian(d.params.r))?;
+        Ok(Self {
+            f: d.f.clone(),
+            phi: d.phi.clone(),
+            chol,
+            err: DVector::zeros(d.params.np),
+            rhs: DVector::zeros(d.params.nc),
+            obs: Observer::new(d),
+            u: 0.0,
+        })
+    }
+}
+
+/// Free-response error r·1 − F X into `err`.
+#[inline]
+fn free_error(err: &mut DVector<f64>, f: &DMatrix<f64>, r: f64, xa: &Vector3<f64>) {
+    err.fill(r);
+    err.gemv(-1.0, f, xa, 1.0);
+}
+
+impl ControlLaw for GpcOnline {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        let xa = self.obs.augmented(m.y);
+        free_error(&mut self.err, &self.f, m.r, &xa);
+        self.rhs.gemv_tr(1.0, &self.phi, &self.err, 0.0);
+        self.chol.solve_mut(&mut self.rhs);
+        let du = self.rhs[0];
+        self.u += du;
+        self.obs.update(m.y, self.u);
+        Actuation {
+            u: self.u,
+            du,
+            ..Default::default()
+        }
+    }
+    fn reset(&mut self) {
+        self.obs.reset();
+        self.u = 0.0;
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::GpcOnline
+    }
+}
+
+/// Constrained GPC (spec S6) on the observer state.
+#[derive(Debug)]
+struct Cgpc {
+    f: DMatrix<f64>,
+    phi: DMatrix<f64>,
+    qp: Hildreth,
+    limits: Limits,
+    nc: usize,
+    err: DVector<f64>,
+    lin: DVector<f64>,
+    gam: DVector<f64>,
+    du_vec: DVector<f64>,
+    obs: Observer,
+    u: f64,
+}
+
+impl Cgpc {
+    fn new(d: &Design, cfg: &LawConfig) -> Result<Self, DesignError> {
+        let nc = d.params.nc;
+        let e = &d.h * 2.0;
+        // Mc = [T; −T; I; −I], T lower-triangular ones
+        let mc = DMatrix::from_fn(4 * nc, nc, |i, j| {
+            let (blk, row) = (i / nc, i % nc);
+            match blk {
+                0 => f64::from(u8::from(j <= row)),
+                1 => -f64::from(u8::from(j <= row)),
+                2 => f64::from(u8::from(j == row)),
+                _ => -f64::from(u8::from(j == row)),
+            }
+        });
+        Ok(Self {
+            f: d.f.clone(),
+            phi: d.phi.clone(),
+            qp: Hildreth::new(&e, mc, cfg.qp)?,
+            limits: cfg.limits,
+            nc,
+            err: DVector::zeros(d.params.np),
+            lin: DVector::zeros(nc),
+            gam: DVector::zeros(4 * nc),
+            du_vec: DVector::zeros(nc),
+            obs: Observer::new(d),
+            u: 0.0,
+        })
+    }
+}
+
+impl ControlLaw for Cgpc {
+    #[inline]
+    fn step(&mut self, m: &Measurement) -> Actuation {
+        let xa = self.obs.augmented(m.y);
+        free_error(&mut self.err, &self.f, m.r, &xa);
+        // f = −2 Φᵀ (r·1 − F X̂)
+        self.lin.gemv_tr(-2.0, &self.phi, &self.err, 0.0);
+        let (lim, nc, up) = (self.limits, self.nc, self.u);
+        for i in 0..nc {
+            self.gam[i] = lim.umax - up;
+            self.gam[nc + i] = -lim.umin + up;
+            self.gam[2 * nc + i] = lim.dumax;
+            self.gam[3 * nc + i] = -lim.dumin;
+        }
+        let stats = self.qp.solve(&self.lin, &self.gam, &mut self.du_vec);
+        let du0 = self.du_vec[0].clamp(lim.dumin, lim.dumax);
+        self.u = (up + du0).clamp(lim.umin, lim.umax);
+        let du = self.u - up;
+        self.obs.update(m.y, self.u);
+        Actuation {
+            u: self.u,
+            du,
+            qp_sweeps: stats.sweeps,
+            qp_limit_hit: stats.limit_hit,
+        }
+    }
+    fn reset(&mut self) {
+        self.obs.reset();
+        self.u = 0.0;
+    }
+    fn kind(&self) -> LawKind {
+        LawKind::Cgpc
+    }
+}

@@ -1,0 +1,20 @@
+//! The pure core of pendulum-rt: the paper's plant models, the GPC design, every control law,
+//! the Hildreth QP, the offline closed-loop simulator, statistics and the wire types.
+//!
+//! Nothing here does I/O or calls the operating system; both processes and the tests use it.
+//! The specification followed is `spec/control.md` (S1–S7), referenced in the doc comments.
+
+pub mod design;
+pub mod error;
+pub mod laws;
+pub mod model;
+pub mod qp;
+pub mod sim;
+pub mod wire;
+
+pub use design::{Design, DesignParams, ObserverPoles};
+pub use error::DesignError;
+pub use laws::{Actuation, ControlLaw, LawConfig, LawKind, Limits, Measurement};
+pub use model::{ModelKind, Plant, PlantKind, PlantParams};
+pub use qp::{Hildreth, QpSettings, QpStats};
+pub use sim::{Metrics, Record, Scenario};

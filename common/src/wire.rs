@@ -1,0 +1,145 @@
+//! Wire types exchanged over iceoryx2 shared memory between `plant-proc` and `controller-proc`.
+//!
+//! Both are `#[repr(C)]`, plain old data and carry [`WIRE_VERSION`], so a peer built from a
+//! different layout is rejected instead of misread. The iceoryx2 type name is fixed with
+//! `#[type_name]` (it includes the version), so the crate path does not leak into the match.
+
+use iceoryx2_bb_derive_macros::ZeroCopySend;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+
+/// Layout version of [`StateSample`] and [`TorqueSample`]. Bump on any change of either.
+pub const WIRE_VERSION: u32 = 1;
+
+/// Bit in [`TorqueSample::flags`]: the QP stopped at its iteration limit this cycle.
+pub const FLAG_QP_LIMIT_HIT: u32 = 1;
+
+/// One plant state, published by the plant at the start of cycle `seq`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_rt::StateSample::v1")]
+pub struct StateSample {
+    /// Cycle number k, starting at 0 and increasing by exactly one per cycle.
+    pub seq: u64,
+    /// Plant's CLOCK_MONOTONIC time (ns) just before the sample was sent.
+    pub publish_ns: u64,
+    /// Nominal period of the plant's loop in ns (also the model's sample time Ts).
+    pub period_ns: u64,
+    /// Pendulum angle θ (rad).
+    pub theta: f64,
+    /// Angular velocity θ̇ (rad/s).
+    pub theta_dot: f64,
+    /// Measured output y = Cp·x of the plant's model.
+    pub y: f64,
+    /// Natural frequency w0 (rad/s) of the plant's model.
+    pub omega0: f64,
+    /// [`crate::model::ModelKind::code`] of the plant's model.
+    pub model: u32,
+    /// Always [`WIRE_VERSION`] for a sample built by this code.
+    pub layout_version: u32,
+}
+
+/// The controller's answer to [`StateSample`] `seq`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("pendulum_rt::TorqueSample::v1")]
+pub struct TorqueSample {
+    /// The `seq` of the state sample this torque answers.
+    pub seq: u64,
+    /// Controller's CLOCK_MONOTONIC time (ns) when it took the state sample.
+    pub state_recv_ns: u64,
+    /// Controller's CLOCK_MONOTONIC time (ns) just before the torque was sent.
+    pub publish_ns: u64,
+    /// Time spent inside the control law's `step` for this sample (ns, CLOCK_MONOTONIC).
+    pub compute_ns: u64,
+    /// Torque u(k) to apply over [k·Ts, (k+1)·Ts).
+    pub u: f64,
+    /// Reference r(k) the law tracked.
+    pub r: f64,
+    /// Increment Δu(k) = u(k) − u(k−1).
+    pub du: f64,
+    /// Hildreth sweeps the QP needed this cycle (0 for laws without a QP).
+    pub qp_sweeps: u32,
+    /// Bit set of `FLAG_*` values.
+    pub flags: u32,
+    /// Always [`WIRE_VERSION`] for a sample built by this code.
+    pub layout_version: u32,
+    /// Explicit padding so the layout has no implicit holes.
+    pub _reserved: u32,
+}
+
+/// Why a received sample was rejected (counted as a rejected sample, never applied).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    /// `layout_version` differs from [`WIRE_VERSION`].
+    LayoutVersion,
+    /// A floating-point field is NaN or infinite.
+    NonFinite,
+    /// The sample answers a state the plant did not publish (from the future).
+    FutureSequence,
+}
+
+impl StateSample {
+    /// Checks the fields a receiver must trust before using the sample.
+    pub fn validate(&self) -> Result<(), Rejection> {
+        if self.layout_version != WIRE_VERSION {
+            return Err(Rejection::LayoutVersion);
+        }
+        if !(self.theta.is_finite()
+            && self.theta_dot.is_finite()
+            && self.y.is_finite()
+            && self.omega0.is_finite())
+        {
+            return Err(Rejection::NonFinite);
+        }
+        Ok(())
+    }
+}
+
+impl TorqueSample {
+    /// Checks the fields a receiver must trust before applying the torque.
+    pub fn validate(&self) -> Result<(), Rejection> {
+        if self.layout_version != WIRE_VERSION {
+            return Err(Rejection::LayoutVersion);
+        }
+        if !(self.u.is_finite() && self.r.is_finite() && self.du.is_finite()) {
+            return Err(Rejection::NonFinite);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state() -> StateSample {
+        StateSample {
+            seq: 3,
+            publish_ns: 10,
+            period_ns: 100_000_000,
+            theta: 0.1,
+            theta_dot: 0.0,
+            y: 0.1,
+            omega0: 2.5,
+            model: 2,
+            layout_version: WIRE_VERSION,
+        }
+    }
+
+    #[test]
+    fn state_with_nan_or_wrong_version_is_rejected() {
+        assert_eq!(state().validate(), Ok(()));
+        let mut s = state();
+        s.y = f64::NAN;
+        assert_eq!(s.validate(), Err(Rejection::NonFinite));
+        let mut s = state();
+        s.layout_version = 0;
+        assert_eq!(s.validate(), Err(Rejection::LayoutVersion));
+    }
+
+    #[test]
+    fn layouts_have_no_implicit_padding() {
+        assert_eq!(std::mem::size_of::<StateSample>(), 8 * 7 + 4 * 2);
+        assert_eq!(std::mem::size_of::<TorqueSample>(), 8 * 7 + 4 * 4);
+    }
+}
