@@ -172,7 +172,7 @@ pub struct Design {
     pub kmpc: RowVector3<f64>,
     /// Observer gain L (2×1).
     pub l_ob: Vector2<f64>,
-    /// The observer poles placed, eig(Ap − L Cp).
+    /// The observer poles placed: eig(Ap − L Cp) equals these.
     pub observer_poles: [Complex<f64>; 2],
     /// Γ_0 (3×3) of the M = 0 gain match.
     pub gamma0: Matrix3<f64>,
@@ -376,7 +376,9 @@ impl Design {
             }
         }
         let l_ob = ackermann_observer(&ap, &cp, target)?;
-        let observer_poles = eig2(&(ap - l_ob * cp));
+        // the poles placed (eig(Ap − L Cp) equals them; tests check it, to sqrt(eps) for a
+        // double pole)
+        let observer_poles = target;
 
         // S5: PID gain match
         let gamma0 = gamma_m(&c, &a, &a_inv, 0);

@@ -256,3 +256,26 @@ pub fn simulate(
     }
     out
 }
+
+/// Header of the trace CSV written by `simulate --csv` and by the plant (`trace.csv`).
+pub const CSV_HEADER: &str = "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit";
+
+/// Appends one CSV row (no newline) for `rec`; floats use Rust's shortest round-trip form, so
+/// parsing the text gives back the same bits.
+pub fn csv_row(rec: &Record, out: &mut String) {
+    use std::fmt::Write;
+    let _ = write!(
+        out,
+        "{},{},{},{},{},{},{},{},{},{}",
+        rec.k,
+        rec.t,
+        rec.r,
+        rec.y,
+        rec.u,
+        rec.du,
+        rec.theta,
+        rec.theta_dot,
+        rec.qp_sweeps,
+        u8::from(rec.qp_limit_hit)
+    );
+}

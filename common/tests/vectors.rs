@@ -134,7 +134,8 @@ fn every_matrix_and_gain_of_all_three_variants_matches() {
             &vec1(&ref_["L_ob_cont10"]),
         );
         let poles = vec1(&ref_["observer_poles_cont10"]);
-        for (z, w) in d.observer_poles.iter().zip(&poles) {
+        let placed = (d.ap - d.l_ob * d.cp).complex_eigenvalues();
+        for (z, w) in placed.iter().zip(&poles) {
             // a double pole: eig of a defective matrix is only accurate to sqrt(eps)
             assert!(
                 (z.re - w).abs() < 1e-7 && z.im.abs() < 1e-7,

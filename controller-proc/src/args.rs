@@ -1,0 +1,243 @@
+//! Command-line flags shared by the subcommands (`design`, `simulate`, `run`). The flag names are
+//! a contract with users and scripts: add, never rename.
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+use common::laws::LawConfig;
+use common::{
+    Design, DesignError, DesignParams, LawKind, Limits, ModelKind, ObserverPoles, PlantKind,
+    PlantParams, QpSettings, Scenario,
+};
+
+/// Pendulum model (spec S1.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// The paper as printed: hanging pendulum, output θ̇ (pathological; for fidelity).
+    Paper,
+    /// Hanging pendulum, output θ.
+    Hanging,
+    /// Inverted pendulum, output θ (default).
+    Inverted,
+}
+
+impl From<ModelArg> for ModelKind {
+    fn from(m: ModelArg) -> Self {
+        match m {
+            ModelArg::Paper => ModelKind::Paper,
+            ModelArg::Hanging => ModelKind::Hanging,
+            ModelArg::Inverted => ModelKind::Inverted,
+        }
+    }
+}
+
+/// Control law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LawArg {
+    /// Predictive PID of the paper (eq. 32–33), gains matched at M = 0.
+    Ppid,
+    /// Exact GPC equivalent in PID form (β plus γ·Δu(k−1)).
+    PpidEq,
+    /// Bank of M + 1 predictive PIDs on model-predicted errors (M = Np).
+    PpidBank,
+    /// Unconstrained GPC, precomputed gain, observer state.
+    Gpc,
+    /// Unconstrained GPC, precomputed gain, measured state.
+    GpcState,
+    /// Unconstrained GPC solved on line each sample (Cholesky of H once).
+    GpcOnline,
+    /// Constrained GPC: Hildreth QP with amplitude and rate limits.
+    Cgpc,
+}
+
+impl From<LawArg> for LawKind {
+    fn from(l: LawArg) -> Self {
+        match l {
+            LawArg::Ppid => LawKind::Ppid,
+            LawArg::PpidEq => LawKind::PpidEq,
+            LawArg::PpidBank => LawKind::PpidBank,
+            LawArg::Gpc => LawKind::Gpc,
+            LawArg::GpcState => LawKind::GpcState,
+            LawArg::GpcOnline => LawKind::GpcOnline,
+            LawArg::Cgpc => LawKind::Cgpc,
+        }
+    }
+}
+
+/// How the simulated plant advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PlantArg {
+    /// x ← Ap x + Bp u.
+    Linear,
+    /// sin θ plant, RK4 with 10 substeps, torque held (default).
+    Nonlinear,
+}
+
+impl From<PlantArg> for PlantKind {
+    fn from(p: PlantArg) -> Self {
+        match p {
+            PlantArg::Linear => PlantKind::Linear,
+            PlantArg::Nonlinear => PlantKind::Nonlinear,
+        }
+    }
+}
+
+/// Reference trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ScenarioArg {
+    /// r = amplitude (paper Scenario 2: 0.5).
+    Step,
+    /// r = slope·t (paper Scenario 1: 0.1/s).
+    Ramp,
+    /// ±amplitude, switching every half period.
+    Square,
+    /// amplitude·sin(2πt/period).
+    Sine,
+}
+
+/// The model and its sample time.
+#[derive(Debug, Clone, Args)]
+pub struct ModelFlags {
+    /// Pendulum model.
+    #[arg(long, value_enum, default_value = "inverted")]
+    pub model: ModelArg,
+    /// Natural frequency w0 = sqrt(g/l), rad/s.
+    #[arg(long, default_value_t = 2.5, allow_negative_numbers = true)]
+    pub omega0: f64,
+    /// Sample period in ms; the model's Ts is period-ms/1000.
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
+    pub period_ms: f64,
+}
+
+impl ModelFlags {
+    /// The validated plant.
+    pub fn plant(&self) -> Result<PlantParams, DesignError> {
+        PlantParams::new(self.model.into(), self.omega0, self.period_ms / 1000.0)
+    }
+}
+
+/// Everything a GPC design depends on.
+#[derive(Debug, Clone, Args)]
+pub struct DesignFlags {
+    #[command(flatten)]
+    pub model: ModelFlags,
+    /// Prediction horizon Np (>= Nc).
+    #[arg(long, default_value_t = 10)]
+    pub np: usize,
+    /// Control horizon Nc (>= 1).
+    #[arg(long, default_value_t = 3)]
+    pub nc: usize,
+    /// Move-suppression weight r (R = r·I, r >= 0).
+    #[arg(long, default_value_t = 0.9, allow_negative_numbers = true)]
+    pub r: f64,
+    /// Observer poles: cont10 (exp(-10·w0·Ts), default), naive10 (10 × plant poles: unstable),
+    /// pow10 (plant poles^10), or two explicit poles "p1,p2" (reals or a pair "a+bj,a-bj").
+    #[arg(long, default_value = "cont10", allow_hyphen_values = true)]
+    pub observer_poles: String,
+    /// Accept observer poles on or outside the unit circle (naive10, pow10 on `inverted`).
+    #[arg(long)]
+    pub allow_unstable_observer: bool,
+    /// Size M of the predictive-PID bank of `ppid-bank` (default: Np).
+    #[arg(long)]
+    pub bank_m: Option<usize>,
+}
+
+impl DesignFlags {
+    /// The validated design.
+    pub fn design(&self) -> Result<Design, DesignError> {
+        let mut p = DesignParams::paper_defaults(self.model.plant()?);
+        p.np = self.np;
+        p.nc = self.nc;
+        p.r = self.r;
+        p.observer = ObserverPoles::parse(&self.observer_poles)?;
+        p.allow_unstable_observer = self.allow_unstable_observer;
+        p.bank_m = self.bank_m;
+        Design::new(p)
+    }
+}
+
+/// Law choice and the constrained law's limits and QP stopping rule.
+#[derive(Debug, Clone, Args)]
+pub struct LawFlags {
+    /// Control law.
+    #[arg(long, value_enum, default_value = "ppid")]
+    pub law: LawArg,
+    /// Lower torque limit of `cgpc`.
+    #[arg(long, default_value_t = -8.0, allow_negative_numbers = true)]
+    pub u_min: f64,
+    /// Upper torque limit of `cgpc`.
+    #[arg(long, default_value_t = 8.0, allow_negative_numbers = true)]
+    pub u_max: f64,
+    /// Lower limit of Δu per sample for `cgpc` (< 0).
+    #[arg(long, default_value_t = -0.4, allow_negative_numbers = true)]
+    pub du_min: f64,
+    /// Upper limit of Δu per sample for `cgpc` (> 0).
+    #[arg(long, default_value_t = 0.4, allow_negative_numbers = true)]
+    pub du_max: f64,
+    /// Maximum Hildreth sweeps per sample (Wang uses 38).
+    #[arg(long, default_value_t = 2000)]
+    pub qp_max_iter: u32,
+    /// Hildreth stops when ‖Δλ‖² < tol (Wang uses 1e-7).
+    #[arg(long, default_value_t = 1e-20)]
+    pub qp_tol: f64,
+}
+
+impl LawFlags {
+    /// The law and its validated options.
+    pub fn config(&self) -> Result<(LawKind, LawConfig), DesignError> {
+        let limits = Limits::new(self.u_min, self.u_max, self.du_min, self.du_max)?;
+        let qp = QpSettings::new(self.qp_max_iter, self.qp_tol)?;
+        Ok((self.law.into(), LawConfig { limits, qp }))
+    }
+}
+
+/// The reference trajectory.
+#[derive(Debug, Clone, Args)]
+pub struct ScenarioFlags {
+    /// Reference scenario.
+    #[arg(long, value_enum, default_value = "step")]
+    pub scenario: ScenarioArg,
+    /// Level of step/square/sine (default 0.5) or slope of the ramp per second (default 0.1).
+    #[arg(long, allow_negative_numbers = true)]
+    pub amplitude: Option<f64>,
+    /// Period of square and sine, s (default 10).
+    #[arg(long, allow_negative_numbers = true)]
+    pub scenario_period: Option<f64>,
+}
+
+impl ScenarioFlags {
+    /// The validated scenario.
+    pub fn scenario(&self) -> Result<Scenario, DesignError> {
+        let name = match self.scenario {
+            ScenarioArg::Step => "step",
+            ScenarioArg::Ramp => "ramp",
+            ScenarioArg::Square => "square",
+            ScenarioArg::Sine => "sine",
+        };
+        Scenario::from_name(name, self.amplitude, self.scenario_period)
+            .expect("every ScenarioArg has a Scenario")
+    }
+}
+
+/// Initial state of the simulated plant.
+#[derive(Debug, Clone, Args)]
+pub struct InitialFlags {
+    /// Initial angle θ(0), rad.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub theta0: f64,
+    /// Initial angular velocity θ̇(0), rad/s.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub theta_dot0: f64,
+    /// Plant simulation: nonlinear (sin θ, RK4) or linear (exact ZOH).
+    #[arg(long, value_enum, default_value = "nonlinear")]
+    pub plant: PlantArg,
+}
+
+impl InitialFlags {
+    /// Validated x(0).
+    pub fn x0(&self) -> Result<[f64; 2], DesignError> {
+        Ok([
+            common::error::finite("theta0", self.theta0)?,
+            common::error::finite("theta-dot0", self.theta_dot0)?,
+        ])
+    }
+}
