@@ -106,6 +106,16 @@ pub struct DesignParams {
     pub allow_unstable_observer: bool,
     /// Size M of the predictive-PID bank (`ppid-bank`); `None` means M = Np.
     pub bank_m: Option<usize>,
+    /// Use this discrete plant (Ap, Bp) instead of the model's exact ZOH (the model still gives
+    /// Cp and the nonlinear plant). For checking printed numbers and for identified plants.
+    pub discrete_override: Option<(Matrix2<f64>, Vector2<f64>)>,
+    /// Use this observer gain L instead of placing poles; the poles are then eig(Ap − L Cp).
+    pub observer_gain: Option<[f64; 2]>,
+    /// Use these predictive-PID gains β instead of the matched ones (for `ppid`).
+    pub pid_beta: Option<[f64; 3]>,
+    /// Use this state gain Kmpc (and Ky = Kmpc[2]) instead of the optimal one; the PID gains
+    /// are then matched to it.
+    pub kmpc: Option<[f64; 3]>,
 }
 
 impl DesignParams {
@@ -119,6 +129,10 @@ impl DesignParams {
             observer: ObserverPoles::Cont10,
             allow_unstable_observer: false,
             bank_m: None,
+            discrete_override: None,
+            observer_gain: None,
+            pid_beta: None,
+            kmpc: None,
         }
     }
 
@@ -137,6 +151,20 @@ impl DesignParams {
             return Err(DesignError::NegativeWeight(self.r));
         }
         PlantParams::new(self.plant.model, self.plant.omega0, self.plant.ts)?;
+        if let Some((ap, bp)) = &self.discrete_override {
+            for v in ap.iter().chain(bp.iter()) {
+                finite("ap/bp", *v)?;
+            }
+        }
+        for v in self.observer_gain.iter().flatten() {
+            finite("observer-gain", *v)?;
+        }
+        for v in self.kmpc.iter().flatten() {
+            finite("kmpc", *v)?;
+        }
+        for v in self.pid_beta.iter().flatten() {
+            finite("pid-beta", *v)?;
+        }
         Ok(())
     }
 }
@@ -190,6 +218,9 @@ pub struct Design {
     pub bank_beta: RowVector3<f64>,
     /// Eigenvalues of A − B·Kmpc (the state-feedback closed loop).
     pub closed_loop_eigenvalues: [Complex<f64>; 3],
+    /// Eigenvalues of the linear plant in closed loop with `ppid` (state [x(k), u(k−1),
+    /// e(k−1), e(k−2)]): any modulus ≥ 1 means `ppid` is not stable on this model.
+    pub ppid_closed_loop_eigenvalues: [Complex<f64>; 5],
 }
 
 /// F (Np×n) and Φ (Np×Nc) of any augmented model (spec S2.3): row i of F is C A^(i+1),
@@ -316,6 +347,40 @@ pub fn ackermann_observer(
     Ok(phi * o_inv * Vector2::new(0.0, 1.0))
 }
 
+/// Eigenvalues of the velocity-form PID loop on the linear plant with r = 0, sorted by modulus
+/// (largest first). State z(k) = [x(k), u(k−1), e(k−1), e(k−2)], e(k) = −Cp x(k).
+pub fn ppid_loop_eigenvalues(
+    ap: &Matrix2<f64>,
+    bp: &Vector2<f64>,
+    cp: &RowVector2<f64>,
+    beta: &RowVector3<f64>,
+) -> [Complex<f64>; 5] {
+    // u(k) = u(k−1) − β0 Cp x(k) + β1 e(k−1) + β2 e(k−2)
+    let mut u_row = nalgebra::RowSVector::<f64, 5>::zeros();
+    u_row[0] = -beta[0] * cp[0];
+    u_row[1] = -beta[0] * cp[1];
+    u_row[2] = 1.0;
+    u_row[3] = beta[1];
+    u_row[4] = beta[2];
+    let mut m = nalgebra::SMatrix::<f64, 5, 5>::zeros();
+    for i in 0..2 {
+        for j in 0..2 {
+            m[(i, j)] = ap[(i, j)];
+        }
+        for j in 0..5 {
+            m[(i, j)] += bp[i] * u_row[j];
+        }
+    }
+    m.set_row(2, &u_row);
+    m[(3, 0)] = -cp[0];
+    m[(3, 1)] = -cp[1];
+    m[(4, 3)] = 1.0;
+    let ev = m.complex_eigenvalues();
+    let mut out = [ev[0], ev[1], ev[2], ev[3], ev[4]];
+    out.sort_by(|x, y| y.norm().total_cmp(&x.norm()).then(y.im.total_cmp(&x.im)));
+    out
+}
+
 fn eig2(m: &Matrix2<f64>) -> [Complex<f64>; 2] {
     let tr = m.trace();
     let det = m.determinant();
@@ -329,7 +394,7 @@ impl Design {
     pub fn new(params: DesignParams) -> Result<Self, DesignError> {
         params.validate()?;
         let (np, nc, r) = (params.np, params.nc, params.r);
-        let (ap, bp) = params.plant.zoh();
+        let (ap, bp) = params.discrete_override.unwrap_or_else(|| params.plant.zoh());
         let cp = params.plant.model.cp();
 
         // S2: augmented model
@@ -351,7 +416,10 @@ impl Design {
         );
         let gain = UnconstrainedGain::new(&phi, &f, r)?;
         let (h, g, ky) = (gain.h, gain.g, gain.ky);
-        let kmpc = RowVector3::new(gain.kmpc[0], gain.kmpc[1], gain.kmpc[2]);
+        let (ky, kmpc) = match params.kmpc {
+            Some(k) => (k[2], RowVector3::new(k[0], k[1], k[2])),
+            None => (ky, RowVector3::new(gain.kmpc[0], gain.kmpc[1], gain.kmpc[2])),
+        };
 
         // S4: observer
         let plant_poles = eig2(&ap);
@@ -364,26 +432,30 @@ impl Design {
             ObserverPoles::Pow10 => [plant_poles[0].powi(10), plant_poles[1].powi(10)],
             ObserverPoles::Explicit(p) => p,
         };
+        let (l_ob, observer_poles) = match params.observer_gain {
+            // the poles placed (eig(Ap − L Cp) equals them; tests check it, to sqrt(eps) for a
+            // double pole)
+            None => (ackermann_observer(&ap, &cp, target)?, target),
+            Some(l) => {
+                let l = Vector2::new(l[0], l[1]);
+                (l, eig2(&(ap - l * cp)))
+            }
+        };
         if !params.allow_unstable_observer {
-            for p in target {
+            for p in observer_poles {
                 if p.norm() >= 1.0 {
-                    return Err(DesignError::UnstableObserverPole {
-                        re: p.re,
-                        im: p.im,
-                        modulus: p.norm(),
-                    });
+                    return Err(DesignError::UnstableObserverPole { re: p.re, im: p.im, modulus: p.norm() });
                 }
             }
         }
-        let l_ob = ackermann_observer(&ap, &cp, target)?;
-        // the poles placed (eig(Ap − L Cp) equals them; tests check it, to sqrt(eps) for a
-        // double pole)
-        let observer_poles = target;
 
         // S5: PID gain match
         let gamma0 = gamma_m(&c, &a, &a_inv, 0);
         let g0_inv = gamma0.try_inverse().ok_or(DesignError::SingularGamma(0))?;
-        let pid_beta = kmpc * g0_inv;
+        let pid_beta = match params.pid_beta {
+            Some(b) => RowVector3::new(b[0], b[1], b[2]),
+            None => kmpc * g0_inv,
+        };
         let (b0, b1, b2) = (pid_beta[0], pid_beta[1], pid_beta[2]);
         let pid_kp_ki_kd = [-b1 - 2.0 * b2, b0 + b1 + b2, b2];
         let ap_inv = ap.try_inverse().ok_or(DesignError::SingularGamma(0))?;
@@ -395,6 +467,7 @@ impl Design {
             .ok_or(DesignError::SingularGamma(bank_m))?;
         let bank_beta = kmpc * gb_inv;
 
+        let ppid_closed_loop_eigenvalues = ppid_loop_eigenvalues(&ap, &bp, &cp, &pid_beta);
         let cl = a - b * kmpc;
         let ev = cl.complex_eigenvalues();
         let mut closed_loop_eigenvalues = [ev[0], ev[1], ev[2]];
@@ -425,6 +498,7 @@ impl Design {
             gamma_bank,
             bank_beta,
             closed_loop_eigenvalues,
+            ppid_closed_loop_eigenvalues,
         })
     }
 
@@ -450,7 +524,10 @@ impl Design {
             np: self.params.np,
             nc: self.params.nc,
             r: self.params.r,
-            observer_rule: self.params.observer.label(),
+            observer_rule: match self.params.observer_gain {
+                Some(l) => format!("gain {},{}", l[0], l[1]),
+                None => self.params.observer.label(),
+            },
             ap: [
                 [self.ap[(0, 0)], self.ap[(0, 1)]],
                 [self.ap[(1, 0)], self.ap[(1, 1)]],
@@ -474,6 +551,9 @@ impl Design {
             bank_m: self.bank_m,
             bank_beta: [self.bank_beta[0], self.bank_beta[1], self.bank_beta[2]],
             closed_loop_eigenvalues: self.closed_loop_eigenvalues.iter().map(cpx).collect(),
+            ppid_closed_loop_eigenvalues: self.ppid_closed_loop_eigenvalues.iter().map(cpx).collect(),
+            ppid_spectral_radius: self.ppid_closed_loop_eigenvalues[0].norm(),
+            closed_loop_spectral_radius: self.closed_loop_eigenvalues[0].norm(),
         }
     }
 }
@@ -532,4 +612,10 @@ pub struct DesignReport {
     pub bank_beta: [f64; 3],
     /// eig(A − B Kmpc) as [re, im], largest modulus first.
     pub closed_loop_eigenvalues: Vec<[f64; 2]>,
+    /// Largest |z| of `closed_loop_eigenvalues`.
+    pub closed_loop_spectral_radius: f64,
+    /// Eigenvalues of the `ppid` loop on the linear plant, largest modulus first.
+    pub ppid_closed_loop_eigenvalues: Vec<[f64; 2]>,
+    /// Largest |z| of `ppid_closed_loop_eigenvalues` (≥ 1: `ppid` is not stable here).
+    pub ppid_spectral_radius: f64,
 }

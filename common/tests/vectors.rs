@@ -364,3 +364,29 @@ fn both_hildreth_problems_match() {
         );
     }
 }
+
+#[test]
+fn paper_typo_model_reproduces_the_printed_f() {
+    let v = vectors();
+    let t = &v["paper_typo_model"];
+    let ap = mat(&t["Ap"]);
+    let bp = vec1(&t["Bp"]);
+    let plant = PlantParams::new(ModelKind::Paper, 2.5, 0.1).unwrap();
+    let mut p = DesignParams::paper_defaults(plant);
+    p.discrete_override = Some((
+        nalgebra::Matrix2::new(ap[0][0], ap[0][1], ap[1][0], ap[1][1]),
+        nalgebra::Vector2::new(bp[0], bp[1]),
+    ));
+    let d = Design::new(p).unwrap();
+    close_mat("typo F", &d.f, &mat(&t["F"]));
+    close_mat("typo Phi", &d.phi, &mat(&t["Phi"]));
+    close("typo Ky", d.ky, num(&t["Ky"]));
+    close_vec("typo Kmpc", &[d.kmpc[0], d.kmpc[1], d.kmpc[2]], &vec1(&t["Kmpc"]));
+    // the printed (legible) rows agree to the 4 decimals printed
+    let printed = mat(&t["printed_F_rows_1_2_3_5_6_8_9_10"]);
+    for (row, want) in [0usize, 1, 2, 4, 5, 7, 8, 9].iter().zip(&printed) {
+        for c in 0..2 {
+            assert!((d.f[(*row, c)] - want[c]).abs() <= 0.5e-4 + 1e-12, "F[{row},{c}] {} vs printed {}", d.f[(*row, c)], want[c]);
+        }
+    }
+}

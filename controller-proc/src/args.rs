@@ -1,8 +1,10 @@
 //! Command-line flags shared by the subcommands (`design`, `simulate`, `run`). The flag names are
 //! a contract with users and scripts: add, never rename.
 
-use anyhow::Result;
 use clap::{Args, ValueEnum};
+use nalgebra::{Matrix2, Vector2};
+
+use crate::UsageError;
 use common::laws::LawConfig;
 use common::{
     Design, DesignError, DesignParams, LawKind, Limits, ModelKind, ObserverPoles, PlantKind,
@@ -139,19 +141,60 @@ pub struct DesignFlags {
     /// Size M of the predictive-PID bank of `ppid-bank` (default: Np).
     #[arg(long)]
     pub bank_m: Option<usize>,
+    /// Use this discrete Ap "a11,a12,a21,a22" instead of the model's exact ZOH (needs --bp);
+    /// e.g. the paper's printed numbers. The model still gives Cp and the nonlinear plant.
+    #[arg(long, value_name = "A11,A12,A21,A22", allow_hyphen_values = true, requires = "bp")]
+    pub ap: Option<String>,
+    /// Use this discrete Bp "b1,b2" (with --ap).
+    #[arg(long, value_name = "B1,B2", allow_hyphen_values = true, requires = "ap")]
+    pub bp: Option<String>,
+    /// Use this observer gain "l1,l2" instead of placing poles (poles become eig(Ap − L Cp)).
+    #[arg(long, value_name = "L1,L2", allow_hyphen_values = true)]
+    pub observer_gain: Option<String>,
+    /// Use this state gain "k1,k2,k3" (Ky = k3) instead of the optimal GPC gain.
+    #[arg(long, value_name = "K1,K2,K3", allow_hyphen_values = true)]
+    pub kmpc: Option<String>,
+    /// Use these predictive-PID gains "b0,b1,b2" for `ppid` instead of the matched ones.
+    #[arg(long, value_name = "B0,B1,B2", allow_hyphen_values = true)]
+    pub pid_beta: Option<String>,
+}
+
+/// Parses exactly `N` comma-separated finite numbers for flag `flag`.
+pub fn numbers<const N: usize>(flag: &str, text: &str) -> Result<[f64; N], UsageError> {
+    let bad = || UsageError(format!("--{flag} {text:?}: expected {N} comma-separated numbers"));
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(bad());
+    }
+    let mut out = [0.0; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p.parse::<f64>().map_err(|_| bad())?;
+        if !o.is_finite() {
+            return Err(UsageError(format!("--{flag}: {p} is not a finite number")));
+        }
+    }
+    Ok(out)
 }
 
 impl DesignFlags {
     /// The validated design.
-    pub fn design(&self) -> Result<Design, DesignError> {
+    pub fn design(&self) -> Result<Design, UsageError> {
         let mut p = DesignParams::paper_defaults(self.model.plant()?);
+        if let (Some(ap), Some(bp)) = (&self.ap, &self.bp) {
+            let a = numbers::<4>("ap", ap)?;
+            let b = numbers::<2>("bp", bp)?;
+            p.discrete_override = Some((Matrix2::new(a[0], a[1], a[2], a[3]), Vector2::new(b[0], b[1])));
+        }
+        p.observer_gain = self.observer_gain.as_deref().map(|t| numbers::<2>("observer-gain", t)).transpose()?;
+        p.kmpc = self.kmpc.as_deref().map(|t| numbers::<3>("kmpc", t)).transpose()?;
+        p.pid_beta = self.pid_beta.as_deref().map(|t| numbers::<3>("pid-beta", t)).transpose()?;
         p.np = self.np;
         p.nc = self.nc;
         p.r = self.r;
         p.observer = ObserverPoles::parse(&self.observer_poles)?;
         p.allow_unstable_observer = self.allow_unstable_observer;
         p.bank_m = self.bank_m;
-        Design::new(p)
+        Ok(Design::new(p)?)
     }
 }
 

@@ -4,7 +4,6 @@ use anyhow::Result;
 use clap::Args;
 use nalgebra::DMatrix;
 
-use crate::UsageError;
 use crate::args::DesignFlags;
 
 /// Flags of `design`.
@@ -30,7 +29,7 @@ fn matrix(name: &str, m: &DMatrix<f64>) -> String {
 }
 
 fn cpx(z: &[f64; 2]) -> String {
-    if z[1] == 0.0 {
+    if z[1].abs() <= 1e-9 * z[0].abs().max(1.0) {
         format!("{:.6}", z[0])
     } else {
         format!("{:.6}{:+.6}j", z[0], z[1])
@@ -40,7 +39,7 @@ fn cpx(z: &[f64; 2]) -> String {
 impl DesignCmd {
     /// Prints the design.
     pub fn run(self) -> Result<()> {
-        let d = self.design.design().map_err(UsageError::from)?;
+        let d = self.design.design()?;
         let rep = d.report();
         if self.json {
             println!("{}", serde_json::to_string(&rep)?);
@@ -70,7 +69,11 @@ impl DesignCmd {
             rep.ky, rep.kmpc[0], rep.kmpc[1], rep.kmpc[2]
         ));
         let cl: Vec<String> = rep.closed_loop_eigenvalues.iter().map(cpx).collect();
-        out.push_str(&format!("eig(A - B Kmpc) = {}\n\n", cl.join(", ")));
+        out.push_str(&format!(
+            "eig(A - B Kmpc) = {} (spectral radius {:.6})\n\n",
+            cl.join(", "),
+            rep.closed_loop_spectral_radius
+        ));
         let op: Vec<String> = rep.observer_poles.iter().map(cpx).collect();
         out.push_str(&format!(
             "observer L = [{:.6}, {:.6}], poles eig(Ap - L Cp) = {}\n\n",
@@ -81,6 +84,13 @@ impl DesignCmd {
         out.push_str(&format!(
             "predictive PID (M = 0): beta = [{:.6}, {:.6}, {:.6}], kp = {:.6}, ki = {:.6}, kd = {:.6}\n",
             rep.pid_beta[0], rep.pid_beta[1], rep.pid_beta[2], rep.pid_kp_ki_kd[0], rep.pid_kp_ki_kd[1], rep.pid_kp_ki_kd[2]
+        ));
+        let pl: Vec<String> = rep.ppid_closed_loop_eigenvalues.iter().map(cpx).collect();
+        out.push_str(&format!(
+            "ppid loop on the linear plant: eig = {} (spectral radius {:.6}: {})\n",
+            pl.join(", "),
+            rep.ppid_spectral_radius,
+            if rep.ppid_spectral_radius < 1.0 { "stable" } else { "NOT stable" }
         ));
         out.push_str(&format!("ppid-eq gamma = {:.6}\n", rep.gamma_eq));
         out.push_str(&format!(

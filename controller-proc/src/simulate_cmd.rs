@@ -51,7 +51,7 @@ pub fn metrics_lines(m: &Metrics) -> String {
 impl SimulateCmd {
     /// Runs the simulation.
     pub fn run(self) -> Result<()> {
-        let d = self.design.design().map_err(UsageError::from)?;
+        let d = self.design.design()?;
         let (kind, cfg) = self.law.config().map_err(UsageError::from)?;
         let scenario = self.scenario.scenario().map_err(UsageError::from)?;
         let x0 = self.initial.x0().map_err(UsageError::from)?;
