@@ -14,10 +14,21 @@ use criterion::{Criterion, criterion_group, criterion_main};
 fn measurements(d: &Design, kind: LawKind, cfg: &LawConfig) -> Vec<Measurement> {
     let mut law = laws::build(kind, d, cfg).unwrap();
     let s = Scenario::Step { amplitude: 0.5 };
-    simulate(d.params.plant, PlantKind::Nonlinear, law.as_mut(), &s, 200, [0.2, 0.0])
-        .iter()
-        .map(|r| Measurement { r: r.r, y: r.y, x: [r.theta, r.theta_dot] })
-        .collect()
+    simulate(
+        d.params.plant,
+        PlantKind::Nonlinear,
+        law.as_mut(),
+        &s,
+        200,
+        [0.2, 0.0],
+    )
+    .iter()
+    .map(|r| Measurement {
+        r: r.r,
+        y: r.y,
+        x: [r.theta, r.theta_dot],
+    })
+    .collect()
 }
 
 fn bench_steps(c: &mut Criterion) {
@@ -47,10 +58,14 @@ fn bench_steps(c: &mut Criterion) {
 fn bench_design(c: &mut Criterion) {
     let plant = PlantParams::new(ModelKind::Inverted, 2.5, 0.1).unwrap();
     let p = DesignParams::paper_defaults(plant);
-    c.bench_function("design/np10_nc3", |b| b.iter(|| Design::new(black_box(p.clone())).unwrap()));
+    c.bench_function("design/np10_nc3", |b| {
+        b.iter(|| Design::new(black_box(p.clone())).unwrap())
+    });
     let d = Design::new(p).unwrap();
     let cfg = LawConfig::default();
-    c.bench_function("build/cgpc", |b| b.iter(|| laws::build(LawKind::Cgpc, black_box(&d), &cfg).unwrap()));
+    c.bench_function("build/cgpc", |b| {
+        b.iter(|| laws::build(LawKind::Cgpc, black_box(&d), &cfg).unwrap())
+    });
 }
 
 criterion_group!(benches, bench_steps, bench_design);

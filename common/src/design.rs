@@ -235,8 +235,8 @@ pub fn prediction_matrices(
     let mut f = DMatrix::zeros(np, a.ncols());
     let mut step = vec![0.0; np]; // C A^i B, i = 0..Np-1
     let mut cai = c.clone();
-    for i in 0..np {
-        step[i] = (&cai * b)[0];
+    for (i, s) in step.iter_mut().enumerate() {
+        *s = (&cai * b)[0];
         cai = &cai * a;
         f.set_row(i, &cai);
     }
@@ -281,7 +281,7 @@ impl UnconstrainedGain {
             .diagonal()
             .iter()
             .fold(0.0f64, |m, v| m.max(v.abs()));
-        if !(min_pivot > 1e-7 * max_pivot) {
+        if min_pivot.is_nan() || min_pivot <= 1e-7 * max_pivot {
             return Err(DesignError::SingularHessian(r));
         }
         let g = chol.solve(&phi.transpose());
@@ -394,7 +394,9 @@ impl Design {
     pub fn new(params: DesignParams) -> Result<Self, DesignError> {
         params.validate()?;
         let (np, nc, r) = (params.np, params.nc, params.r);
-        let (ap, bp) = params.discrete_override.unwrap_or_else(|| params.plant.zoh());
+        let (ap, bp) = params
+            .discrete_override
+            .unwrap_or_else(|| params.plant.zoh());
         let cp = params.plant.model.cp();
 
         // S2: augmented model
@@ -418,7 +420,10 @@ impl Design {
         let (h, g, ky) = (gain.h, gain.g, gain.ky);
         let (ky, kmpc) = match params.kmpc {
             Some(k) => (k[2], RowVector3::new(k[0], k[1], k[2])),
-            None => (ky, RowVector3::new(gain.kmpc[0], gain.kmpc[1], gain.kmpc[2])),
+            None => (
+                ky,
+                RowVector3::new(gain.kmpc[0], gain.kmpc[1], gain.kmpc[2]),
+            ),
         };
 
         // S4: observer
@@ -444,7 +449,11 @@ impl Design {
         if !params.allow_unstable_observer {
             for p in observer_poles {
                 if p.norm() >= 1.0 {
-                    return Err(DesignError::UnstableObserverPole { re: p.re, im: p.im, modulus: p.norm() });
+                    return Err(DesignError::UnstableObserverPole {
+                        re: p.re,
+                        im: p.im,
+                        modulus: p.norm(),
+                    });
                 }
             }
         }
@@ -551,7 +560,11 @@ impl Design {
             bank_m: self.bank_m,
             bank_beta: [self.bank_beta[0], self.bank_beta[1], self.bank_beta[2]],
             closed_loop_eigenvalues: self.closed_loop_eigenvalues.iter().map(cpx).collect(),
-            ppid_closed_loop_eigenvalues: self.ppid_closed_loop_eigenvalues.iter().map(cpx).collect(),
+            ppid_closed_loop_eigenvalues: self
+                .ppid_closed_loop_eigenvalues
+                .iter()
+                .map(cpx)
+                .collect(),
             ppid_spectral_radius: self.ppid_closed_loop_eigenvalues[0].norm(),
             closed_loop_spectral_radius: self.closed_loop_eigenvalues[0].norm(),
         }

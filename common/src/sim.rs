@@ -82,7 +82,7 @@ impl Scenario {
                 period_s,
             } => {
                 finite("amplitude", amplitude)?;
-                if !(finite("scenario-period", period_s)? > 0.0) {
+                if finite("scenario-period", period_s)? <= 0.0 {
                     return Err(DesignError::Scenario {
                         name: "period",
                         value: period_s,

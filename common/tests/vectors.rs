@@ -202,7 +202,8 @@ fn law_for(tag: &str) -> LawKind {
 }
 
 fn check_run(name: &str, run: &Value, records: &[Record]) {
-    let series: [(&str, fn(&Record) -> f64); 6] = [
+    type Getter = fn(&Record) -> f64;
+    let series: [(&str, Getter); 6] = [
         ("y", |r| r.y),
         ("u", |r| r.u),
         ("du", |r| r.du),
@@ -381,12 +382,20 @@ fn paper_typo_model_reproduces_the_printed_f() {
     close_mat("typo F", &d.f, &mat(&t["F"]));
     close_mat("typo Phi", &d.phi, &mat(&t["Phi"]));
     close("typo Ky", d.ky, num(&t["Ky"]));
-    close_vec("typo Kmpc", &[d.kmpc[0], d.kmpc[1], d.kmpc[2]], &vec1(&t["Kmpc"]));
+    close_vec(
+        "typo Kmpc",
+        &[d.kmpc[0], d.kmpc[1], d.kmpc[2]],
+        &vec1(&t["Kmpc"]),
+    );
     // the printed (legible) rows agree to the 4 decimals printed
     let printed = mat(&t["printed_F_rows_1_2_3_5_6_8_9_10"]);
     for (row, want) in [0usize, 1, 2, 4, 5, 7, 8, 9].iter().zip(&printed) {
-        for c in 0..2 {
-            assert!((d.f[(*row, c)] - want[c]).abs() <= 0.5e-4 + 1e-12, "F[{row},{c}] {} vs printed {}", d.f[(*row, c)], want[c]);
+        for (c, w) in want.iter().enumerate() {
+            let got = d.f[(*row, c)];
+            assert!(
+                (got - w).abs() <= 0.5e-4 + 1e-12,
+                "F[{row},{c}] {got} vs printed {w}"
+            );
         }
     }
 }

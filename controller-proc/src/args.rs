@@ -143,10 +143,20 @@ pub struct DesignFlags {
     pub bank_m: Option<usize>,
     /// Use this discrete Ap "a11,a12,a21,a22" instead of the model's exact ZOH (needs --bp);
     /// e.g. the paper's printed numbers. The model still gives Cp and the nonlinear plant.
-    #[arg(long, value_name = "A11,A12,A21,A22", allow_hyphen_values = true, requires = "bp")]
+    #[arg(
+        long,
+        value_name = "A11,A12,A21,A22",
+        allow_hyphen_values = true,
+        requires = "bp"
+    )]
     pub ap: Option<String>,
     /// Use this discrete Bp "b1,b2" (with --ap).
-    #[arg(long, value_name = "B1,B2", allow_hyphen_values = true, requires = "ap")]
+    #[arg(
+        long,
+        value_name = "B1,B2",
+        allow_hyphen_values = true,
+        requires = "ap"
+    )]
     pub bp: Option<String>,
     /// Use this observer gain "l1,l2" instead of placing poles (poles become eig(Ap − L Cp)).
     #[arg(long, value_name = "L1,L2", allow_hyphen_values = true)]
@@ -161,7 +171,11 @@ pub struct DesignFlags {
 
 /// Parses exactly `N` comma-separated finite numbers for flag `flag`.
 pub fn numbers<const N: usize>(flag: &str, text: &str) -> Result<[f64; N], UsageError> {
-    let bad = || UsageError(format!("--{flag} {text:?}: expected {N} comma-separated numbers"));
+    let bad = || {
+        UsageError(format!(
+            "--{flag} {text:?}: expected {N} comma-separated numbers"
+        ))
+    };
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != N {
         return Err(bad());
@@ -183,11 +197,26 @@ impl DesignFlags {
         if let (Some(ap), Some(bp)) = (&self.ap, &self.bp) {
             let a = numbers::<4>("ap", ap)?;
             let b = numbers::<2>("bp", bp)?;
-            p.discrete_override = Some((Matrix2::new(a[0], a[1], a[2], a[3]), Vector2::new(b[0], b[1])));
+            p.discrete_override = Some((
+                Matrix2::new(a[0], a[1], a[2], a[3]),
+                Vector2::new(b[0], b[1]),
+            ));
         }
-        p.observer_gain = self.observer_gain.as_deref().map(|t| numbers::<2>("observer-gain", t)).transpose()?;
-        p.kmpc = self.kmpc.as_deref().map(|t| numbers::<3>("kmpc", t)).transpose()?;
-        p.pid_beta = self.pid_beta.as_deref().map(|t| numbers::<3>("pid-beta", t)).transpose()?;
+        p.observer_gain = self
+            .observer_gain
+            .as_deref()
+            .map(|t| numbers::<2>("observer-gain", t))
+            .transpose()?;
+        p.kmpc = self
+            .kmpc
+            .as_deref()
+            .map(|t| numbers::<3>("kmpc", t))
+            .transpose()?;
+        p.pid_beta = self
+            .pid_beta
+            .as_deref()
+            .map(|t| numbers::<3>("pid-beta", t))
+            .transpose()?;
         p.np = self.np;
         p.nc = self.nc;
         p.r = self.r;

@@ -90,7 +90,11 @@ impl DesignCmd {
             "ppid loop on the linear plant: eig = {} (spectral radius {:.6}: {})\n",
             pl.join(", "),
             rep.ppid_spectral_radius,
-            if rep.ppid_spectral_radius < 1.0 { "stable" } else { "NOT stable" }
+            if rep.ppid_spectral_radius < 1.0 {
+                "stable"
+            } else {
+                "NOT stable"
+            }
         ));
         out.push_str(&format!("ppid-eq gamma = {:.6}\n", rep.gamma_eq));
         out.push_str(&format!(

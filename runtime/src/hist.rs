@@ -1,0 +1,469 @@
+//! Latency histograms: one [`Hist`] per metric, each with a fixed `&'static str` name (the
+//! metric names of the vocabulary, e.g. `"wake_lateness"`, `"round_trip"`).
+//!
+//! All values are nanoseconds of `CLOCK_MONOTONIC` ([`crate::clock::now_ns`]). Range
+//! [`LOWEST_NS`]..=[`HIGHEST_NS`] (1 ns .. 60 s) at [`SIGFIG`] = 3 significant digits, i.e. a
+//! value is stored with a relative error of at most 0.1 %.
+//!
+//! # Interval log without allocation in the loop
+//!
+//! The `.hlog` interval log needs one histogram per interval (e.g. per second of run time).
+//! A ring of interval histograms would cost ~220 KiB each at this range and precision, so
+//! instead every recorded value is also appended to a raw buffer preallocated (and
+//! pre-faulted) at construction with the capacity the caller gives (the expected number of
+//! records, e.g. one per cycle), and [`Hist::tick`] marks interval boundaries into a second
+//! preallocated buffer. The interval histograms are built only after the loop, in
+//! [`Hist::write_hlog`]. Both `record` and `tick` only write into memory that already exists;
+//! values beyond the raw capacity still go into the whole-run histogram (and the `.hgrm` /
+//! summary) but are missing from the interval log, which says so in a comment
+//! ([`Hist::raw_dropped`]).
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result};
+use hdrhistogram::Histogram;
+use hdrhistogram::serialization::V2DeflateSerializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use serde::{Deserialize, Serialize};
+
+use crate::clock::now_ns;
+
+/// Smallest distinguishable value (ns).
+pub const LOWEST_NS: u64 = 1;
+/// Largest trackable value (ns) = 60 s; larger values are saturated to it and counted.
+pub const HIGHEST_NS: u64 = 60_000_000_000;
+/// Significant decimal digits kept for every value.
+pub const SIGFIG: u8 = 3;
+/// Default interval of the `.hlog` (ns): one second.
+pub const DEFAULT_INTERVAL_NS: u64 = 1_000_000_000;
+
+/// Percentile summary of one [`Hist`]; all values in ns (`CLOCK_MONOTONIC`), as stored by the
+/// histogram (a percentile is the highest value equivalent to the recorded one at 3
+/// significant digits).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Number of recorded values.
+    pub count: u64,
+    /// Smallest recorded value (ns); 0 when empty.
+    pub min: u64,
+    /// Arithmetic mean (ns); 0 when empty.
+    pub mean: f64,
+    /// Median (ns).
+    pub p50: u64,
+    /// 90th percentile (ns).
+    pub p90: u64,
+    /// 99th percentile (ns).
+    pub p99: u64,
+    /// 99.9th percentile (ns).
+    pub p999: u64,
+    /// Largest recorded value (ns).
+    pub max: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Mark {
+    /// Number of raw values recorded before this boundary.
+    end_index: usize,
+    /// Time of the boundary (ns, CLOCK_MONOTONIC).
+    end_ns: u64,
+}
+
+/// Writes one byte per 4 KiB page of `v`'s spare capacity, so the pages are resident before the
+/// loop instead of being faulted in by the first `push` (a fresh allocation may be lazily mapped).
+fn prefault<T>(v: &mut Vec<T>) {
+    let spare = v.spare_capacity_mut();
+    let bytes = std::mem::size_of_val(spare);
+    let base = spare.as_mut_ptr().cast::<u8>();
+    let mut off = 0;
+    while off < bytes {
+        // SAFETY: off < size of the spare capacity, which is allocated (uninitialised) memory.
+        unsafe { std::ptr::write_volatile(base.add(off), 0) };
+        off += 4096;
+    }
+}
+
+/// One named latency histogram (whole run) plus the data for its interval log.
+#[derive(Debug)]
+pub struct Hist {
+    name: &'static str,
+    h: Histogram<u64>,
+    raw: Vec<u64>,
+    marks: Vec<Mark>,
+    interval_ns: u64,
+    start_ns: u64,
+    start_wall: SystemTime,
+    interval_start_ns: u64,
+    saturated: u64,
+    raw_dropped: u64,
+    marks_dropped: u64,
+}
+
+impl Hist {
+    /// Creates the histogram before the loop, with one-second intervals.
+    ///
+    /// `capacity` is the number of values kept for the interval log (e.g. the number of cycles
+    /// planned, 8 bytes each); the interval start time is now. Allocates and pre-faults all
+    /// memory.
+    pub fn new(name: &'static str, capacity: usize) -> Result<Self> {
+        Self::with_interval(name, capacity, DEFAULT_INTERVAL_NS)
+    }
+
+    /// As [`Hist::new`] with an interval length of `interval_ns` (> 0) for [`Hist::tick`].
+    pub fn with_interval(name: &'static str, capacity: usize, interval_ns: u64) -> Result<Self> {
+        anyhow::ensure!(interval_ns > 0, "histogram {name}: interval must be > 0 ns");
+        let mut h = Histogram::<u64>::new_with_bounds(LOWEST_NS, HIGHEST_NS, SIGFIG)
+            .with_context(|| format!("histogram {name}: creating 1 ns..60 s, 3 digits"))?;
+        h.auto(false);
+        h.reset(); // writes every counter: the pages are resident before the loop
+        let mut raw: Vec<u64> = Vec::with_capacity(capacity);
+        prefault(&mut raw);
+        // Room for 1024 intervals; ticks beyond it merge into the last interval.
+        let mut marks: Vec<Mark> = Vec::with_capacity(1024);
+        prefault(&mut marks);
+        let start_ns = now_ns();
+        Ok(Self {
+            name,
+            h,
+            raw,
+            marks,
+            interval_ns,
+            start_ns,
+            start_wall: SystemTime::now(),
+            interval_start_ns: start_ns,
+            saturated: 0,
+            raw_dropped: 0,
+            marks_dropped: 0,
+        })
+    }
+
+    /// Reserves room for `intervals` interval boundaries (default 1024). Call before the loop.
+    pub fn reserve_intervals(&mut self, intervals: usize) {
+        self.marks
+            .reserve(intervals.saturating_sub(self.marks.len()));
+        prefault(&mut self.marks);
+    }
+
+    /// Records one value in ns. Allocation-free and never panics: a value above
+    /// [`HIGHEST_NS`] is recorded as [`HIGHEST_NS`] and counted in [`Hist::saturated`].
+    #[inline]
+    pub fn record(&mut self, v_ns: u64) {
+        let v = if v_ns > HIGHEST_NS {
+            self.saturated += 1;
+            HIGHEST_NS
+        } else {
+            v_ns
+        };
+        self.h.saturating_record(v);
+        if self.raw.len() < self.raw.capacity() {
+            self.raw.push(v);
+        } else {
+            self.raw_dropped += 1;
+        }
+    }
+
+    /// Closes the current interval of the interval log if at least one interval length has
+    /// passed since it started; call it from the loop (e.g. once per cycle) with the current
+    /// time. Allocation-free.
+    #[inline]
+    pub fn tick(&mut self, now_ns: u64) {
+        if now_ns.saturating_sub(self.interval_start_ns) >= self.interval_ns {
+            self.close_interval(now_ns);
+        }
+    }
+
+    /// Closes the current interval unconditionally (e.g. at the end of the loop).
+    /// Allocation-free.
+    pub fn close_interval(&mut self, now_ns: u64) {
+        let mark = Mark {
+            end_index: self.raw.len(),
+            end_ns: now_ns,
+        };
+        if self.marks.len() < self.marks.capacity() {
+            self.marks.push(mark);
+        } else if let Some(last) = self.marks.last_mut() {
+            // Out of room: extend the last interval instead of allocating.
+            *last = mark;
+            self.marks_dropped += 1;
+        }
+        self.interval_start_ns = now_ns;
+    }
+
+    /// The metric name given at construction.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// Number of recorded values.
+    pub fn count(&self) -> u64 {
+        self.h.len()
+    }
+
+    /// Number of values above [`HIGHEST_NS`] that were recorded as [`HIGHEST_NS`].
+    pub fn saturated(&self) -> u64 {
+        self.saturated
+    }
+
+    /// Number of values that did not fit the raw capacity (missing from the interval log only).
+    pub fn raw_dropped(&self) -> u64 {
+        self.raw_dropped
+    }
+
+    /// Number of interval boundaries that were merged into the previous interval for lack of
+    /// room (see [`Hist::reserve_intervals`]).
+    pub fn marks_dropped(&self) -> u64 {
+        self.marks_dropped
+    }
+
+    /// The whole-run histogram.
+    pub fn histogram(&self) -> &Histogram<u64> {
+        &self.h
+    }
+
+    /// Percentile summary of the whole run.
+    pub fn summary(&self) -> Summary {
+        let h = &self.h;
+        if h.is_empty() {
+            return Summary {
+                count: 0,
+                min: 0,
+                mean: 0.0,
+                p50: 0,
+                p90: 0,
+                p99: 0,
+                p999: 0,
+                max: 0,
+            };
+        }
+        Summary {
+            count: h.len(),
+            min: h.min(),
+            mean: h.mean(),
+            p50: h.value_at_quantile(0.50),
+            p90: h.value_at_quantile(0.90),
+            p99: h.value_at_quantile(0.99),
+            p999: h.value_at_quantile(0.999),
+            max: h.max(),
+        }
+    }
+
+    /// The percentile distribution in the text format HdrHistogram's
+    /// `outputPercentileDistribution` / `HistogramLogProcessor` print (`.hgrm`), with values in
+    /// ns (unit ratio 1), 5 percentile ticks per half distance:
+    ///
+    /// ```text
+    ///        Value     Percentile TotalCount 1/(1-Percentile)
+    ///
+    ///     1000.000 0.000000000000          1           1.00
+    ///     ...
+    ///  1000447.000 1.000000000000      10000
+    /// #[Mean    =   500500.000, StdDeviation   =   288675.000]
+    /// #[Max     =  1000447.000, Total count    =        10000]
+    /// #[Buckets =           26, SubBuckets     =         2048]
+    /// ```
+    pub fn hgrm_string(&self) -> String {
+        let h = &self.h;
+        let mut out = String::new();
+        let _ = write!(
+            out,
+            "{:>12} {:>14} {:>10} {:>14}\n\n",
+            "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
+        );
+        if !h.is_empty() {
+            let mut total = 0u64;
+            for v in h.iter_quantiles(5) {
+                total += v.count_since_last_iteration();
+                let q = v.quantile_iterated_to();
+                let value = v.value_iterated_to() as f64;
+                if q < 1.0 {
+                    let _ = writeln!(
+                        out,
+                        "{:>12.3} {:>2.12} {:>10} {:>14.2}",
+                        value,
+                        q,
+                        total,
+                        1.0 / (1.0 - q)
+                    );
+                } else {
+                    let _ = writeln!(out, "{value:>12.3} {q:>2.12} {total:>10}");
+                }
+            }
+        }
+        let (mean, sd, max) = if h.is_empty() {
+            (0.0, 0.0, 0.0)
+        } else {
+            (h.mean(), h.stdev(), h.max() as f64)
+        };
+        let sub_buckets = (2 * 10u64.pow(u32::from(h.sigfig()))).next_power_of_two();
+        let _ = writeln!(
+            out,
+            "#[Mean    = {mean:>12.3}, StdDeviation   = {sd:>12.3}]"
+        );
+        let _ = writeln!(
+            out,
+            "#[Max     = {max:>12.3}, Total count    = {:>12}]",
+            h.len()
+        );
+        let _ = writeln!(
+            out,
+            "#[Buckets = {:>12}, SubBuckets     = {sub_buckets:>12}]",
+            h.buckets()
+        );
+        out
+    }
+
+    /// Writes [`Hist::hgrm_string`] to `path`.
+    pub fn write_hgrm(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.hgrm_string())
+            .with_context(|| format!("writing histogram {} to {}", self.name, path.display()))
+    }
+
+    /// Writes the interval log of this histogram to `path` (see [`write_hlog_set`]).
+    pub fn write_hlog(&self, path: &Path) -> Result<()> {
+        write_hlog_set(path, &[self])
+    }
+
+    /// Builds this histogram's interval histograms: (start offset from `base_ns`, duration,
+    /// histogram). An interval still open is closed at the current time. Allocates.
+    fn intervals(&self, base_ns: u64) -> Result<Vec<(Duration, Duration, Histogram<u64>)>> {
+        let mut marks = self.marks.clone();
+        if marks.last().map_or(0, |m| m.end_index) < self.raw.len() {
+            marks.push(Mark {
+                end_index: self.raw.len(),
+                end_ns: now_ns().max(self.interval_start_ns),
+            });
+        }
+        let mut scratch = Histogram::<u64>::new_with_bounds(LOWEST_NS, HIGHEST_NS, SIGFIG)
+            .with_context(|| format!("histogram {}: interval histogram", self.name))?;
+        let mut out = Vec::with_capacity(marks.len());
+        let (mut begin_index, mut begin_ns) = (0usize, self.start_ns);
+        for m in marks {
+            scratch.reset();
+            for &v in &self.raw[begin_index..m.end_index] {
+                scratch.saturating_record(v);
+            }
+            out.push((
+                Duration::from_nanos(begin_ns.saturating_sub(base_ns)),
+                Duration::from_nanos(m.end_ns.saturating_sub(begin_ns)),
+                scratch.clone(),
+            ));
+            begin_index = m.end_index;
+            begin_ns = m.end_ns;
+        }
+        Ok(out)
+    }
+}
+
+/// Writes the interval logs of several histograms into one `.hlog` file (HdrHistogram interval
+/// log format 1.3, V2 deflate-compressed, base64), one line per interval, tagged with the
+/// histogram's name (`Tag=<name>,start,duration,max,histogram`). Start times are seconds since
+/// the `#[StartTime]` header (the wall-clock time at which the earliest histogram was created);
+/// the max column is in ns. Values beyond the raw capacity are noted in a comment.
+pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
+    let base = hists
+        .iter()
+        .min_by_key(|h| h.start_ns)
+        .map(|h| (h.start_ns, h.start_wall))
+        .unwrap_or_else(|| (now_ns(), SystemTime::now()));
+    let start_s = base
+        .1
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default()
+        .as_secs_f64();
+
+    let mut buf: Vec<u8> = Vec::new();
+    writeln!(
+        buf,
+        "#pendulum-rt interval log; values in ns (CLOCK_MONOTONIC)"
+    )?;
+    for h in hists {
+        if h.raw_dropped > 0 {
+            writeln!(
+                buf,
+                "#{}: {} values beyond the raw capacity are missing from the intervals",
+                h.name, h.raw_dropped
+            )?;
+        }
+        if h.saturated > 0 {
+            writeln!(
+                buf,
+                "#{}: {} values above {} ns were saturated",
+                h.name, h.saturated, HIGHEST_NS
+            )?;
+        }
+    }
+    writeln!(buf, "#[Histogram log format version 1.3]")?;
+    writeln!(buf, "#[StartTime: {start_s:.3} (seconds since epoch)]")?;
+    writeln!(
+        buf,
+        "\"StartTimestamp\",\"Interval_Length\",\"Interval_Max\",\"Interval_Compressed_Histogram\""
+    )?;
+
+    let mut serializer = V2DeflateSerializer::new();
+    {
+        let mut writer = IntervalLogWriterBuilder::new()
+            .begin_log_with(&mut buf, &mut serializer)
+            .context("starting the interval log")?;
+        for h in hists {
+            let tag = Tag::new(h.name);
+            for (start, duration, ih) in h.intervals(base.0)? {
+                writer
+                    .write_histogram(&ih, start, duration, tag)
+                    .map_err(|e| anyhow::anyhow!("{e}"))
+                    .with_context(|| format!("serializing an interval of {}", h.name))?;
+            }
+        }
+    }
+    let mut f = std::fs::File::create(path)
+        .with_context(|| format!("creating interval log {}", path.display()))?;
+    f.write_all(&buf)
+        .with_context(|| format!("writing interval log {}", path.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saturates_and_counts() {
+        let mut h = Hist::new("t", 10).unwrap();
+        h.record(u64::MAX);
+        h.record(0);
+        h.record(5);
+        assert_eq!(h.count(), 3);
+        assert_eq!(h.saturated(), 1);
+        assert!(h.summary().max >= HIGHEST_NS);
+        assert_eq!(h.summary().min, 0);
+    }
+
+    #[test]
+    fn raw_overflow_keeps_whole_run() {
+        let mut h = Hist::new("t", 2).unwrap();
+        for v in 1..=5 {
+            h.record(v);
+        }
+        assert_eq!(h.count(), 5);
+        assert_eq!(h.raw_dropped(), 3);
+    }
+
+    #[test]
+    fn intervals_split_at_ticks() {
+        let mut h = Hist::with_interval("t", 100, 10).unwrap();
+        let t0 = h.start_ns;
+        h.record(1);
+        h.tick(t0 + 5); // not yet
+        h.record(2);
+        h.tick(t0 + 10); // closes [1,2]
+        h.record(3);
+        h.close_interval(t0 + 12);
+        let iv = h.intervals(t0).unwrap();
+        assert_eq!(iv.len(), 2);
+        assert_eq!(iv[0].2.len(), 2);
+        assert_eq!(iv[1].2.len(), 1);
+        assert_eq!(iv[0].1, Duration::from_nanos(10));
+        assert_eq!(iv[1].0, Duration::from_nanos(10));
+    }
+}

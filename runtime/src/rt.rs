@@ -1,0 +1,403 @@
+//! Real-time set-up of the calling thread (CPU pinning, SCHED_FIFO, mlockall) and a
+//! description of the machine, both meant to be written into the run's report.
+//!
+//! [`apply`] never fails: without the privilege it records a warning and the process runs
+//! unprivileged; what is actually in force is read back from the kernel into [`RtGranted`].
+
+use serde::{Deserialize, Serialize};
+use thread_priority::{
+    RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
+};
+
+/// What the process asks for. Every field is optional: `None`/`false` leaves the current
+/// setting alone.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RtRequest {
+    /// Pin the calling thread to this CPU (`sched_setaffinity`). Threads created afterwards
+    /// inherit the mask.
+    pub cpu: Option<usize>,
+    /// Run the calling thread `SCHED_FIFO` at this priority (1..=99).
+    pub priority: Option<u8>,
+    /// Lock all current and future pages in RAM (`mlockall(MCL_CURRENT | MCL_FUTURE)`).
+    pub mlock: bool,
+}
+
+/// What is in force after [`apply`], read back from the kernel for the calling thread.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RtGranted {
+    /// Scheduling policy read back with `sched_getscheduler`: `"SCHED_FIFO"`, `"SCHED_RR"`,
+    /// `"SCHED_OTHER"`, `"SCHED_BATCH"`, `"SCHED_IDLE"`, `"SCHED_DEADLINE"` or `"UNKNOWN(n)"`.
+    pub policy: String,
+    /// Static priority read back with `sched_getparam` (0 for the non-RT policies, -1 if it
+    /// could not be read).
+    pub priority: i32,
+    /// The CPU affinity set read back with `sched_getaffinity` (the CPUs the thread may run on;
+    /// all online CPUs when not pinned); `None` if it could not be read.
+    pub cpu: Option<Vec<usize>>,
+    /// Whether `mlockall(MCL_CURRENT | MCL_FUTURE)` succeeded in this call.
+    pub mlock: bool,
+    /// One entry per request that was refused or could not be verified, e.g.
+    /// `"SCHED_FIFO 80 refused (EPERM): running SCHED_OTHER"`.
+    pub warnings: Vec<String>,
+}
+
+/// Applies `req` to the calling thread, then reads back what is in force. Never fails: each
+/// refused request adds a warning to [`RtGranted::warnings`] and the rest continues.
+///
+/// Call it from the thread that runs the loop, before spawning helper threads that should
+/// inherit the affinity (the scheduling policy is per thread and is not changed for others).
+/// After a successful mlockall, call [`prefault_stack`].
+pub fn apply(req: &RtRequest) -> RtGranted {
+    let mut warnings = Vec::new();
+
+    if let Some(cpu) = req.cpu {
+        if let Err(w) = set_affinity(cpu) {
+            warnings.push(w);
+        }
+    }
+
+    if let Some(prio) = req.priority {
+        if let Err(w) = set_fifo(prio) {
+            warnings.push(w);
+        }
+    }
+
+    let mut mlock = false;
+    if req.mlock {
+        // SAFETY: plain system call with constant flags.
+        let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if rc == 0 {
+            mlock = true;
+        } else {
+            let e = std::io::Error::last_os_error();
+            warnings.push(format!(
+                "mlockall(MCL_CURRENT|MCL_FUTURE) refused ({}): pages may be swapped or faulted in the loop",
+                errno_name(&e)
+            ));
+        }
+    }
+
+    // Read back.
+    // SAFETY: pid 0 = the calling thread.
+    let pol = unsafe { libc::sched_getscheduler(0) };
+    let policy = if pol < 0 {
+        let e = std::io::Error::last_os_error();
+        warnings.push(format!("sched_getscheduler failed ({})", errno_name(&e)));
+        "UNKNOWN".to_string()
+    } else {
+        policy_name(pol)
+    };
+    let mut param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` is a valid, writable sched_param.
+    let priority = if unsafe { libc::sched_getparam(0, &mut param) } == 0 {
+        param.sched_priority
+    } else {
+        let e = std::io::Error::last_os_error();
+        warnings.push(format!("sched_getparam failed ({})", errno_name(&e)));
+        -1
+    };
+    let cpu = match get_affinity() {
+        Ok(v) => Some(v),
+        Err(w) => {
+            warnings.push(w);
+            None
+        }
+    };
+
+    if let (Some(want), Some(set)) = (req.cpu, cpu.as_ref()) {
+        if set.as_slice() != [want] && !warnings.iter().any(|w| w.starts_with("affinity")) {
+            warnings.push(format!(
+                "affinity to CPU {want} not in force: read back {set:?}"
+            ));
+        }
+    }
+    if let Some(want) = req.priority {
+        let granted = policy == "SCHED_FIFO" && priority == i32::from(want);
+        if !granted && !warnings.iter().any(|w| w.starts_with("SCHED_FIFO")) {
+            warnings.push(format!(
+                "SCHED_FIFO {want} not in force: read back {policy} {priority}"
+            ));
+        }
+    }
+
+    RtGranted {
+        policy,
+        priority,
+        cpu,
+        mlock,
+        warnings,
+    }
+}
+
+fn set_affinity(cpu: usize) -> Result<(), String> {
+    let setsize = libc::CPU_SETSIZE as usize;
+    if cpu >= setsize {
+        return Err(format!(
+            "affinity to CPU {cpu} refused (CPU number >= {setsize}): not pinned"
+        ));
+    }
+    // SAFETY: cpu_set_t is plain data; zeroed is the empty set.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: cpu < CPU_SETSIZE was checked.
+    unsafe { libc::CPU_SET(cpu, &mut set) };
+    // SAFETY: `set` is a valid cpu_set_t of the given size; pid 0 = calling thread.
+    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
+    if rc != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(format!(
+            "affinity to CPU {cpu} refused ({}): not pinned",
+            errno_name(&e)
+        ));
+    }
+    Ok(())
+}
+
+fn get_affinity() -> Result<Vec<usize>, String> {
+    // SAFETY: cpu_set_t is plain data.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: `set` is a valid, writable cpu_set_t of the given size.
+    let rc =
+        unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
+    if rc != 0 {
+        let e = std::io::Error::last_os_error();
+        return Err(format!("affinity read-back failed ({})", errno_name(&e)));
+    }
+    Ok((0..libc::CPU_SETSIZE as usize)
+        // SAFETY: i < CPU_SETSIZE.
+        .filter(|&i| unsafe { libc::CPU_ISSET(i, &set) })
+        .collect())
+}
+
+fn set_fifo(prio: u8) -> Result<(), String> {
+    let refused = |why: &str| {
+        format!(
+            "SCHED_FIFO {prio} refused ({why}): running {}",
+            current_policy()
+        )
+    };
+    if !(1..=99).contains(&prio) {
+        return Err(refused("priority outside 1..=99"));
+    }
+    let value = ThreadPriorityValue::try_from(prio).map_err(|e| refused(&e))?;
+    match thread_priority::set_thread_priority_and_policy(
+        thread_priority::thread_native_id(),
+        ThreadPriority::Crossplatform(value),
+        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+    ) {
+        Ok(()) => Ok(()),
+        Err(thread_priority::Error::OS(code)) => Err(refused(&errno_name(
+            &std::io::Error::from_raw_os_error(code),
+        ))),
+        Err(e) => Err(refused(&e.to_string())),
+    }
+}
+
+fn current_policy() -> String {
+    // SAFETY: pid 0 = calling thread.
+    let p = unsafe { libc::sched_getscheduler(0) };
+    if p < 0 {
+        "UNKNOWN".into()
+    } else {
+        policy_name(p)
+    }
+}
+
+fn policy_name(p: libc::c_int) -> String {
+    const SCHED_RESET_ON_FORK: libc::c_int = 0x4000_0000;
+    match p & !SCHED_RESET_ON_FORK {
+        libc::SCHED_OTHER => "SCHED_OTHER".into(),
+        libc::SCHED_FIFO => "SCHED_FIFO".into(),
+        libc::SCHED_RR => "SCHED_RR".into(),
+        libc::SCHED_BATCH => "SCHED_BATCH".into(),
+        libc::SCHED_IDLE => "SCHED_IDLE".into(),
+        6 => "SCHED_DEADLINE".into(),
+        other => format!("UNKNOWN({other})"),
+    }
+}
+
+/// "EPERM", "ENOMEM", ... for the common cases, else the OS message.
+fn errno_name(e: &std::io::Error) -> String {
+    match e.raw_os_error() {
+        Some(libc::EPERM) => "EPERM".into(),
+        Some(libc::ENOMEM) => "ENOMEM".into(),
+        Some(libc::EINVAL) => "EINVAL".into(),
+        Some(libc::ESRCH) => "ESRCH".into(),
+        Some(libc::EAGAIN) => "EAGAIN".into(),
+        _ => e.to_string(),
+    }
+}
+
+/// Blocks SIGINT and SIGTERM in the calling thread (`pthread_sigmask(SIG_BLOCK)`); threads it
+/// creates afterwards inherit the mask.
+///
+/// A process-directed signal is delivered to one thread that does not block it, the main
+/// thread first. The loop's `clock_nanosleep` or event wait is only interrupted (`EINTR`) if
+/// the signal lands on the loop's thread, so call this in every other thread (or, if the loop
+/// does not run on the main thread, in the main thread before spawning the others). The
+/// termination flag itself is process-wide and is seen by every thread either way.
+pub fn block_termination_signals() -> anyhow::Result<()> {
+    // SAFETY: sigset_t is plain data, initialised by sigemptyset before use.
+    let mut set: libc::sigset_t = unsafe { std::mem::zeroed() };
+    // SAFETY: `set` is a valid sigset_t; SIGINT/SIGTERM are valid signal numbers.
+    unsafe {
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+    }
+    // SAFETY: valid set pointer; the old mask is not needed.
+    let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) };
+    if rc != 0 {
+        return Err(anyhow::Error::from(std::io::Error::from_raw_os_error(rc))
+            .context("pthread_sigmask(SIG_BLOCK, {SIGINT, SIGTERM})"));
+    }
+    Ok(())
+}
+
+/// Bytes of stack touched by [`prefault_stack`].
+pub const PREFAULT_STACK_BYTES: usize = 256 * 1024;
+
+/// Touches [`PREFAULT_STACK_BYTES`] (256 KiB) of the calling thread's stack, one write per
+/// 4 KiB page, so that after `mlockall(MCL_FUTURE)` those pages are resident and the loop takes
+/// no page fault when its stack grows. The thread's stack must be larger than 256 KiB (the
+/// main thread has 8 MiB, std threads 2 MiB by default).
+#[inline(never)]
+pub fn prefault_stack() {
+    let mut buf = [0u8; PREFAULT_STACK_BYTES];
+    let mut i = 0;
+    while i < PREFAULT_STACK_BYTES {
+        // SAFETY: i < buf.len(); volatile so the writes are not optimised away.
+        unsafe { std::ptr::write_volatile(buf.as_mut_ptr().add(i), 1) };
+        i += 4096;
+    }
+    std::hint::black_box(&buf);
+}
+
+/// The machine a run was measured on, for the report.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct MachineInfo {
+    /// Kernel release (`uname -r`).
+    pub kernel: String,
+    /// Preemption model: from `/sys/kernel/debug/sched/preempt` when readable (the active mode
+    /// of a `PREEMPT_DYNAMIC` kernel, e.g. `"PREEMPT_DYNAMIC (active: full)"`), else from
+    /// `uname -v`: `"PREEMPT_RT"`, `"PREEMPT_DYNAMIC"` (plus `preempt=` from the kernel command
+    /// line if given), `"PREEMPT"`, or `"NONE/VOLUNTARY"`.
+    pub preemption: String,
+    /// `model name` from `/proc/cpuinfo` (empty if absent).
+    pub cpu_model: String,
+    /// Online CPUs (`sysconf(_SC_NPROCESSORS_ONLN)`).
+    pub cpus: usize,
+    /// Host name (`uname -n`).
+    pub hostname: String,
+}
+
+/// Collects [`MachineInfo`]. Never fails: unreadable items are empty strings / 0.
+pub fn machine_info() -> MachineInfo {
+    // SAFETY: utsname is plain data; uname fills it.
+    let mut u: libc::utsname = unsafe { std::mem::zeroed() };
+    // SAFETY: `u` is a valid, writable utsname.
+    let ok = unsafe { libc::uname(&mut u) } == 0;
+    let field = |f: &[libc::c_char]| -> String {
+        if !ok {
+            return String::new();
+        }
+        let bytes: Vec<u8> = f
+            .iter()
+            .take_while(|&&c| c != 0)
+            .map(|&c| c as u8)
+            .collect();
+        String::from_utf8_lossy(&bytes).into_owned()
+    };
+    let kernel = field(&u.release);
+    let version = field(&u.version);
+    let hostname = field(&u.nodename);
+
+    let preemption = preemption_model(&version);
+
+    let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_default();
+
+    // SAFETY: plain sysconf query.
+    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
+    let cpus = if n > 0 { n as usize } else { 0 };
+
+    MachineInfo {
+        kernel,
+        preemption,
+        cpu_model,
+        cpus,
+        hostname,
+    }
+}
+
+fn preemption_model(uname_v: &str) -> String {
+    if let Ok(s) = std::fs::read_to_string("/sys/kernel/debug/sched/preempt") {
+        // e.g. "none voluntary (full) lazy": the active mode is in parentheses.
+        let active = s
+            .split_whitespace()
+            .find(|w| w.starts_with('(') && w.ends_with(')'))
+            .map(|w| w.trim_matches(|c| c == '(' || c == ')').to_string());
+        if let Some(a) = active {
+            return format!("PREEMPT_DYNAMIC (active: {a})");
+        }
+    }
+    let words: Vec<&str> = uname_v.split_whitespace().collect();
+    if words.contains(&"PREEMPT_RT") {
+        return "PREEMPT_RT".into();
+    }
+    if words.contains(&"PREEMPT_DYNAMIC") {
+        let cmdline = std::fs::read_to_string("/proc/cmdline").unwrap_or_default();
+        return match cmdline
+            .split_whitespace()
+            .find_map(|w| w.strip_prefix("preempt="))
+        {
+            Some(m) => format!("PREEMPT_DYNAMIC (preempt={m} on the command line)"),
+            None => "PREEMPT_DYNAMIC".into(),
+        };
+    }
+    if words.contains(&"PREEMPT") {
+        return "PREEMPT".into();
+    }
+    "NONE/VOLUNTARY".into()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn preemption_from_uname() {
+        assert_eq!(preemption_model("#1 SMP PREEMPT_RT Tue"), "PREEMPT_RT");
+        assert_eq!(preemption_model("#1 SMP PREEMPT Tue"), "PREEMPT");
+        assert_eq!(preemption_model("#1 SMP Tue"), "NONE/VOLUNTARY");
+        assert!(preemption_model("#1 SMP PREEMPT_DYNAMIC @0").starts_with("PREEMPT_DYNAMIC"));
+    }
+
+    #[test]
+    fn policy_names() {
+        assert_eq!(policy_name(libc::SCHED_FIFO), "SCHED_FIFO");
+        assert_eq!(policy_name(libc::SCHED_OTHER | 0x4000_0000), "SCHED_OTHER");
+    }
+
+    #[test]
+    fn machine_info_is_filled() {
+        let m = machine_info();
+        assert!(!m.kernel.is_empty());
+        assert!(m.cpus >= 1);
+    }
+
+    #[test]
+    fn empty_request_changes_nothing_and_reads_back() {
+        let g = apply(&RtRequest::default());
+        assert!(g.warnings.is_empty(), "{:?}", g.warnings);
+        assert!(g.cpu.as_ref().is_some_and(|c| !c.is_empty()));
+        assert!(!g.mlock);
+        prefault_stack();
+    }
+}
