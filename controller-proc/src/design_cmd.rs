@@ -4,7 +4,7 @@ use anyhow::Result;
 use clap::Args;
 use nalgebra::DMatrix;
 
-use crate::args::DesignFlags;
+use runtime::cli::DesignFlags;
 
 /// Flags of `design`.
 #[derive(Debug, Args)]

@@ -1,8 +1,9 @@
 //! `controller-proc`: the controller process of pendulum-rt, plus the offline tools `design`
 //! and `simulate`. See `--help`.
 
-mod args;
 mod design_cmd;
+mod report_cmd;
+mod run_cmd;
 mod simulate_cmd;
 
 use std::process::ExitCode;
@@ -24,56 +25,22 @@ enum Command {
     Design(design_cmd::DesignCmd),
     /// Run the closed loop offline (spec S7) and print the trace and tracking metrics.
     Simulate(simulate_cmd::SimulateCmd),
+    /// Run the controller against a running plant-proc over iceoryx2 (the real-time loop).
+    Run(run_cmd::RunCmd),
+    /// Merge plant.json and controller.json of a run into report.json and report.txt.
+    Report(report_cmd::ReportCmd),
 }
 
-/// An error in what the user asked for (exit status 2), as opposed to a failure (status 1).
-#[derive(Debug)]
-pub struct UsageError(pub String);
-
-impl std::fmt::Display for UsageError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for UsageError {}
-
-impl From<common::DesignError> for UsageError {
-    fn from(e: common::DesignError) -> Self {
-        UsageError(e.to_string())
-    }
-}
-
-/// Folds clap's multi-line message into one line (the usage hint is dropped).
-pub fn one_line(msg: &str) -> String {
-    msg.lines()
-        .map(str::trim)
-        .filter(|l| {
-            !l.is_empty() && !l.starts_with("For more information") && !l.starts_with("Usage:")
-        })
-        .collect::<Vec<_>>()
-        .join("; ")
-}
+#[global_allocator]
+static ALLOC: runtime::rtalloc::RtAlloc = runtime::rtalloc::RtAlloc;
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
-        Ok(cli) => cli,
-        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
-        Err(e) => {
-            eprintln!("controller-proc: {}", one_line(&e.render().to_string()));
-            return ExitCode::from(2);
-        }
-    };
+    let cli: Cli = runtime::cli::parse_or_exit("controller-proc");
     let result = match cli.command {
         Command::Design(c) => c.run(),
         Command::Simulate(c) => c.run(),
+        Command::Run(c) => c.run(),
+        Command::Report(c) => c.run(),
     };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            let usage = e.downcast_ref::<UsageError>().is_some();
-            eprintln!("controller-proc: error: {e:#}");
-            ExitCode::from(if usage { 2 } else { 1 })
-        }
-    }
+    runtime::cli::exit_status("controller-proc", result)
 }

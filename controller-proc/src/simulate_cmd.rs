@@ -7,8 +7,8 @@ use clap::Args;
 use common::sim::{CSV_HEADER, csv_row, simulate};
 use common::{Metrics, laws};
 
-use crate::UsageError;
-use crate::args::{DesignFlags, InitialFlags, LawFlags, ScenarioFlags};
+use runtime::cli::UsageError;
+use runtime::cli::{DesignFlags, InitialFlags, LawFlags, ScenarioFlags};
 
 /// Flags of `simulate`.
 #[derive(Debug, Args)]

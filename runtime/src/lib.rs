@@ -13,12 +13,17 @@
 
 #![warn(missing_docs)]
 
+pub mod cli;
 pub mod clock;
 pub mod hist;
+pub mod report;
 pub mod rt;
+pub mod rtalloc;
 pub mod transport;
 
-pub use clock::{SleepOutcome, TimerOverhead, now_ns, sleep_until_ns, timer_overhead};
+pub use clock::{
+    SleepOutcome, TimerOverhead, now_ns, sleep_until_ns, thread_cpu_ns, timer_overhead,
+};
 pub use hist::{Hist, Summary};
 pub use rt::{
     MachineInfo, RtGranted, RtRequest, apply, block_termination_signals, machine_info,

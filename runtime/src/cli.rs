@@ -1,10 +1,112 @@
-//! Command-line flags shared by the subcommands (`design`, `simulate`, `run`). The flag names are
-//! a contract with users and scripts: add, never rename.
+//! Command-line flags shared by both processes and all subcommands. The flag names are a
+//! contract with users and scripts: add, never rename. Also the usage-error type (exit status 2)
+//! and the one-line rendering of clap's errors.
 
 use clap::{Args, ValueEnum};
 use nalgebra::{Matrix2, Vector2};
 
-use crate::UsageError;
+/// An error in what the user asked for (exit status 2), as opposed to a failure (status 1).
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+impl From<DesignError> for UsageError {
+    fn from(e: DesignError) -> Self {
+        UsageError(e.to_string())
+    }
+}
+
+/// Folds clap's multi-line message into one line (the usage hint is dropped).
+pub fn one_line(msg: &str) -> String {
+    msg.lines()
+        .map(str::trim)
+        .filter(|l| {
+            !l.is_empty() && !l.starts_with("For more information") && !l.starts_with("Usage:")
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// Parses the command line of binary `name`; on a bad flag prints one line and exits 2.
+pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
+    match P::try_parse() {
+        Ok(p) => p,
+        Err(e) if !e.use_stderr() => e.exit(), // --help, --version
+        Err(e) => {
+            eprintln!("{name}: {}", one_line(&e.render().to_string()));
+            std::process::exit(2);
+        }
+    }
+}
+
+/// Runs `body` and maps its result to the process exit status: 0, 2 for a [`UsageError`],
+/// 1 otherwise; the error is printed as one line prefixed by `name`.
+pub fn exit_status(name: &str, result: anyhow::Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            let usage = e.downcast_ref::<UsageError>().is_some();
+            let msg = format!("{e:#}").replace('\n', " ");
+            eprintln!("{name}: error: {msg}");
+            std::process::ExitCode::from(if usage { 2 } else { 1 })
+        }
+    }
+}
+
+/// Real-time set-up and the shared-memory domain, common to both processes.
+#[derive(Debug, Clone, Args)]
+pub struct RtFlags {
+    /// Pin the process to this CPU (affinity). Default: not pinned.
+    #[arg(long)]
+    pub cpu: Option<usize>,
+    /// Run the real-time loop under SCHED_FIFO at this priority (1–99). Needs root or
+    /// CAP_SYS_NICE; without it the process warns and continues under SCHED_OTHER.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub priority: Option<u8>,
+    /// Do not lock memory (mlockall is attempted by default).
+    #[arg(long)]
+    pub no_mlock: bool,
+    /// iceoryx2 domain: processes meet only within the same domain (1–32 of A–Z a–z 0–9 _ -).
+    #[arg(long, default_value = "pendulum")]
+    pub domain: String,
+}
+
+impl RtFlags {
+    /// The request for [`crate::rt::apply`].
+    pub fn request(&self) -> crate::rt::RtRequest {
+        crate::rt::RtRequest {
+            cpu: self.cpu,
+            priority: self.priority,
+            mlock: !self.no_mlock,
+        }
+    }
+
+    /// Checks the values before any shared memory is touched.
+    pub fn validate(&self) -> Result<(), UsageError> {
+        crate::transport::validate_domain(&self.domain)
+            .map_err(|e| UsageError(format!("{e:#}")))?;
+        if let Some(cpu) = self.cpu {
+            let n = std::thread::available_parallelism().map_or(1, usize::from);
+            // SAFETY: sysconf has no preconditions.
+            let online = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
+            let max = if online > 0 { online as usize } else { n };
+            if cpu >= max {
+                return Err(UsageError(format!(
+                    "--cpu {cpu}: this machine has CPUs 0..{}",
+                    max - 1
+                )));
+            }
+        }
+        Ok(())
+    }
+}
 use common::laws::LawConfig;
 use common::{
     Design, DesignError, DesignParams, LawKind, Limits, ModelKind, ObserverPoles, PlantKind,
@@ -120,6 +222,7 @@ impl ModelFlags {
 /// Everything a GPC design depends on.
 #[derive(Debug, Clone, Args)]
 pub struct DesignFlags {
+    /// The model flags.
     #[command(flatten)]
     pub model: ModelFlags,
     /// Prediction horizon Np (>= Nc).

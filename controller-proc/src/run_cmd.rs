@@ -1,0 +1,227 @@
+//! `controller-proc run`: the controller process against a running `plant-proc`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use common::laws;
+use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
+use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError};
+use runtime::report::{ProcessReport, prepare_out_dir, write_histograms, write_json};
+
+/// Flags of `run`.
+#[derive(Debug, Args)]
+pub struct RunCmd {
+    #[command(flatten)]
+    law: LawFlags,
+    #[command(flatten)]
+    design: DesignFlags,
+    #[command(flatten)]
+    scenario: ScenarioFlags,
+    #[command(flatten)]
+    rt: RtFlags,
+    /// Samples to answer (0: until the plant stops or SIGINT/SIGTERM).
+    #[arg(long, default_value_t = 100)]
+    cycles: u64,
+    /// How to wait for state samples: event (block), spin (busy-poll), hybrid (sleep until
+    /// just before the sample is due, then poll; fall back to blocking).
+    #[arg(long, value_enum, default_value = "hybrid")]
+    wake: WakeMode,
+    /// hybrid: wake this many µs before the next sample is due.
+    #[arg(long, default_value_t = 300.0)]
+    hybrid_margin_us: f64,
+    /// hybrid: poll at most this many µs past the due time before blocking.
+    #[arg(long, default_value_t = 2000.0)]
+    spin_limit_us: f64,
+    /// Directory for the results (created if needed); give the plant the same one.
+    #[arg(long, default_value = "runs/last")]
+    out: PathBuf,
+    /// Seconds to wait for the plant to connect.
+    #[arg(long, default_value_t = 30.0)]
+    peer_timeout_s: f64,
+    /// With --cycles 0: values kept for the interval logs.
+    #[arg(long, default_value_t = 1_000_000)]
+    capacity: usize,
+}
+
+fn us(flag: &str, v: f64) -> Result<u64, UsageError> {
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(UsageError(format!(
+            "--{flag} {v}: must be a number of µs >= 0"
+        )));
+    }
+    Ok((v * 1e3) as u64)
+}
+
+impl RunCmd {
+    /// Runs the controller.
+    pub fn run(self) -> Result<()> {
+        // all user input is checked before shared memory is touched
+        let d = self.design.design()?;
+        let (kind, cfg) = self.law.config()?;
+        let scenario = self.scenario.scenario().map_err(UsageError::from)?;
+        self.rt.validate()?;
+        let period_ms = self.design.model.period_ms;
+        let period_ns = (period_ms * 1e6).round() as u64;
+        let margin = us("hybrid-margin-us", self.hybrid_margin_us)?;
+        let spin = us("spin-limit-us", self.spin_limit_us)?;
+        if !(self.peer_timeout_s.is_finite() && self.peer_timeout_s > 0.0) {
+            return Err(UsageError(format!(
+                "--peer-timeout-s {}: must be > 0",
+                self.peer_timeout_s
+            ))
+            .into());
+        }
+        let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
+        prepare_out_dir(&self.out)?;
+        let capacity = if self.cycles > 0 {
+            self.cycles as usize
+        } else {
+            self.capacity.max(1)
+        };
+        let lc = ControllerConfig {
+            model: d.params.plant.model,
+            omega0: d.params.plant.omega0,
+            period_ns,
+            scenario,
+            cycles: self.cycles,
+            wake: self.wake,
+            hybrid_margin_ns: margin,
+            spin_limit_ns: spin,
+            capacity,
+        };
+
+        let granted = runtime::rt::apply(&self.rt.request());
+        for w in &granted.warnings {
+            eprintln!("controller-proc: warning: {w}");
+        }
+        if granted.mlock {
+            runtime::rt::prefault_stack();
+        }
+        runtime::rtalloc::prefault_pool();
+        let overhead = runtime::clock::timer_overhead(100_000);
+        // warm the law's code and data once, then start from a clean state
+        let _ = law.step(&common::Measurement {
+            r: 0.0,
+            y: 0.0,
+            x: [0.0, 0.0],
+        });
+        law.reset();
+
+        let ports =
+            runtime::transport::ControllerPorts::new(&self.rt.domain).with_context(|| {
+                format!(
+                    "opening the controller's ports in domain {:?}",
+                    self.rt.domain
+                )
+            })?;
+        let cleaned = ports.startup_cleanup();
+        if cleaned.cleaned > 0 {
+            eprintln!(
+                "controller-proc: removed {} dead node(s) of domain {:?}",
+                cleaned.cleaned, self.rt.domain
+            );
+        }
+        let mut lp = ControllerLoop::new(lc, ports, law)?;
+        eprintln!(
+            "controller-proc: law {kind}, waiting for the plant in domain {:?} ...",
+            self.rt.domain
+        );
+        let stop = || runtime::transport::termination_requested();
+        let connected = lp
+            .ports()
+            .wait_for_peer(Duration::from_secs_f64(self.peer_timeout_s), &stop)?;
+        let mut interrupted = runtime::transport::termination_requested();
+        if !connected && !interrupted {
+            bail!(
+                "no plant connected to domain {:?} within {} s",
+                self.rt.domain,
+                self.peer_timeout_s
+            );
+        }
+        let (mut wall, mut cpu) = (0u64, 0u64);
+        let mut loop_error = None;
+        if !interrupted {
+            lp.peer_seen();
+            runtime::rtalloc::enable_pool_for_this_thread();
+            let (w0, c0) = (runtime::clock::now_ns(), runtime::clock::thread_cpu_ns());
+            match lp.run() {
+                Ok(i) => interrupted = i,
+                Err(e) => loop_error = Some(e),
+            }
+            (wall, cpu) = (
+                runtime::clock::now_ns() - w0,
+                runtime::clock::thread_cpu_ns() - c0,
+            );
+            runtime::rtalloc::disable_pool_for_this_thread();
+            lp.close();
+        }
+
+        // results, off the real-time path (also after a fatal loop error: nothing is lost)
+        let out = &self.out;
+        let hists = [
+            &lp.hists.state_latency,
+            &lp.hists.compute,
+            &lp.hists.qp_sweeps,
+        ];
+        write_histograms(out, &hists)?;
+        let c = lp.counters;
+        let qp_sweeps = lp.hists.qp_sweeps.summary();
+        let report = ProcessReport {
+            process: "controller".into(),
+            rt: granted,
+            timer_overhead: overhead,
+            stale_nodes_cleaned: cleaned.cleaned,
+            counters: [
+                ("cycles", c.cycles),
+                ("lost_samples", c.lost_samples),
+                ("rejected_samples", c.rejected_samples),
+                ("hybrid_fallbacks", c.hybrid_fallbacks),
+                ("qp_limit_hits", c.qp_limit_hits),
+            ]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect(),
+            histograms: [&lp.hists.state_latency, &lp.hists.compute]
+                .iter()
+                .map(|h| (h.name().to_string(), h.summary()))
+                .collect(),
+            loop_wall_s: wall as f64 / 1e9,
+            loop_cpu_s: cpu as f64 / 1e9,
+            loop_cpu_percent: if wall > 0 {
+                100.0 * cpu as f64 / wall as f64
+            } else {
+                0.0
+            },
+            interrupted,
+            info: serde_json::json!({
+                "law": lp.law_name(),
+                "model": d.params.plant.model.name(),
+                "scenario": scenario.name(),
+                "scenario_params": scenario,
+                "period_ns": period_ns,
+                "wake_mode": self.wake.name(),
+                "hybrid_margin_ns": margin,
+                "spin_limit_ns": spin,
+                "design": d.report(),
+                "limits": cfg.limits,
+                "qp": { "sweeps": qp_sweeps, "limit_hits": c.qp_limit_hits, "max_iter": cfg.qp.max_iter, "tol": cfg.qp.tol },
+                "error": loop_error.as_ref().map(|e| format!("{e:#}")),
+            }),
+        };
+        write_json(&out.join("controller.json"), &report)?;
+        eprintln!(
+            "controller-proc: {} samples answered, {} lost, {} rejected{}; results in {}",
+            c.cycles,
+            c.lost_samples,
+            c.rejected_samples,
+            if interrupted { " (interrupted)" } else { "" },
+            out.display()
+        );
+        if let Some(e) = loop_error {
+            return Err(e);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,411 @@
+//! The plant process: a simulated pendulum on an absolute-time schedule, exchanging state and
+//! torque with the controller over iceoryx2 (see [`PlantLoop`]).
+//!
+//! # One cycle k (all times CLOCK_MONOTONIC, ns)
+//! 1. Sleep until the absolute time t0 + k·P (`clock_nanosleep`, TIMER_ABSTIME). Record *wake
+//!    lateness* = wake − (t0 + k·P) and *period jitter* = |wake − previous wake − P|.
+//! 2. Publish state k (θ, θ̇, y and the model's identity) stamped with the publish time.
+//! 3. Wait for torque k until publish + torque deadline: poll for up to `torque_spin_ns`, then
+//!    block on the torque event (hrtimer-precise timeout). Torques for earlier cycles are counted
+//!    as late and discarded; malformed ones as rejected. Record *torque latency* = receive −
+//!    controller's publish stamp and *round trip* = receive − state publish.
+//! 4. On a miss apply the safe torque (`hold`: the last applied torque; `zero`) and count it.
+//! 5. Log the trace row and advance the plant one period with the torque held.
+//!
+//! # Overruns
+//! If a cycle starts a whole period or more after its scheduled time (wake lateness ≥ P), it is
+//! counted as an overrun. The schedule is never shifted and no cycle is skipped: the next
+//! `clock_nanosleep` targets a time already past and returns at once, so the loop catches up
+//! and the simulated plant keeps its discrete time k·Ts exactly (what it simulates does not
+//! depend on wall-clock hiccups; only the latency figures show them).
+
+pub mod probe;
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use anyhow::Result;
+use common::sim::Record;
+use common::wire::{StateSample, TorqueSample, WIRE_VERSION};
+use common::{Plant, PlantKind, PlantParams};
+use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
+use runtime::hist::Hist;
+use runtime::transport::PlantPorts;
+
+/// Torque applied when the controller's answer misses the deadline.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SafeTorque {
+    /// Keep applying the last torque that was applied.
+    Hold,
+    /// Apply zero torque.
+    Zero,
+}
+
+/// Everything the loop needs, validated by the caller.
+#[derive(Debug, Clone)]
+pub struct PlantConfig {
+    /// Model, w0 and Ts (Ts = period).
+    pub plant: PlantParams,
+    /// Linear or nonlinear simulation.
+    pub kind: PlantKind,
+    /// Initial state [θ0, θ̇0].
+    pub x0: [f64; 2],
+    /// Number of cycles (0: until SIGINT/SIGTERM).
+    pub cycles: u64,
+    /// Nominal period P, ns.
+    pub period_ns: u64,
+    /// How long after publishing state k the plant waits for torque k, ns.
+    pub torque_deadline_ns: u64,
+    /// What to apply on a miss.
+    pub safe_torque: SafeTorque,
+    /// How long to poll for the torque before blocking on its event, ns.
+    pub torque_spin_ns: u64,
+    /// Trace rows and histogram raw values kept (for `cycles = 0`, the bound of the run's
+    /// trace; rows beyond are counted in `trace_rows_dropped`).
+    pub capacity: usize,
+}
+
+/// One row of `trace.csv`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TraceRow {
+    /// The values at time k (r, u, Δu and the QP figures from the controller's answer).
+    pub rec: Record,
+    /// The torque missed its deadline and the safe torque was applied.
+    pub miss: bool,
+}
+
+/// Header of `trace.csv`.
+pub const TRACE_HEADER: &str = "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss";
+
+/// Live counters another thread may read (progress display); relaxed atomics, no lock.
+#[derive(Debug, Default)]
+pub struct Progress {
+    /// Cycles completed.
+    pub cycles: AtomicU64,
+    /// Deadline misses so far.
+    pub misses: AtomicU64,
+}
+
+/// Counters of a run (see `spec/realtime.md` for the vocabulary).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlantCounters {
+    /// Cycles completed.
+    pub cycles: u64,
+    /// Torque sequence numbers never received (gaps).
+    pub lost_samples: u64,
+    /// Torque samples refused (wrong layout version, non-finite, from the future).
+    pub rejected_samples: u64,
+    /// Cycles whose torque did not arrive before the deadline.
+    pub deadline_misses: u64,
+    /// Cycles that applied the safe torque.
+    pub safe_torque_cycles: u64,
+    /// Cycles that started a period or more late.
+    pub overruns: u64,
+    /// Torques that arrived after their cycle's deadline (discarded).
+    pub late_torques: u64,
+    /// Trace rows not kept because the trace was full.
+    pub trace_rows_dropped: u64,
+}
+
+/// How a cycle ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CycleEnd {
+    /// The cycle completed.
+    Done,
+    /// SIGINT/SIGTERM arrived; stop the loop.
+    Stop,
+}
+
+/// The plant's histograms (ns, CLOCK_MONOTONIC).
+#[derive(Debug)]
+pub struct PlantHists {
+    /// Actual wake-up − scheduled absolute wake-up.
+    pub wake_lateness: Hist,
+    /// |interval between consecutive wake-ups − P|.
+    pub period_jitter: Hist,
+    /// Plant's receive time − controller's publish stamp.
+    pub torque_latency: Hist,
+    /// Plant's receive time of torque k − its publish time of state k.
+    pub round_trip: Hist,
+}
+
+/// The plant's real-time loop. Everything is allocated in [`PlantLoop::new`]; a cycle
+/// allocates nothing of its own, prints nothing and does no file I/O.
+#[derive(Debug)]
+pub struct PlantLoop {
+    cfg: PlantConfig,
+    ports: PlantPorts,
+    plant: Plant,
+    /// Histograms.
+    pub hists: PlantHists,
+    /// Counters.
+    pub counters: PlantCounters,
+    /// Trace, preallocated to `capacity`.
+    pub trace: Vec<TraceRow>,
+    progress: Arc<Progress>,
+    t0: u64,
+    prev_wake: Option<u64>,
+    last_u: f64,
+    last_r: f64,
+    expected_torque_seq: u64,
+}
+
+impl PlantLoop {
+    /// Prepares the loop (allocates the trace and the histograms). `ports` must already exist.
+    pub fn new(cfg: PlantConfig, ports: PlantPorts, progress: Arc<Progress>) -> Result<Self> {
+        let cap = cfg.capacity;
+        let mut trace = Vec::with_capacity(cap);
+        // touch the trace memory now so the loop never page-faults on it
+        trace.resize(cap, TraceRow::default());
+        trace.clear();
+        let intervals = (cap as u64).saturating_mul(cfg.period_ns) / 1_000_000_000 + 4;
+        let mut hists = PlantHists {
+            wake_lateness: Hist::new("wake_lateness_ns", cap)?,
+            period_jitter: Hist::new("period_jitter_ns", cap)?,
+            torque_latency: Hist::new("torque_latency_ns", cap)?,
+            round_trip: Hist::new("round_trip_ns", cap)?,
+        };
+        for h in [
+            &mut hists.wake_lateness,
+            &mut hists.period_jitter,
+            &mut hists.torque_latency,
+            &mut hists.round_trip,
+        ] {
+            h.reserve_intervals(intervals as usize);
+        }
+        let plant = Plant::new(cfg.plant, cfg.kind, cfg.x0);
+        Ok(Self {
+            cfg,
+            ports,
+            plant,
+            hists,
+            counters: PlantCounters::default(),
+            trace,
+            progress,
+            t0: 0,
+            prev_wake: None,
+            last_u: 0.0,
+            last_r: 0.0,
+            expected_torque_seq: 0,
+        })
+    }
+
+    /// The ports (e.g. to wait for the peer before starting).
+    pub fn ports(&self) -> &PlantPorts {
+        &self.ports
+    }
+
+    /// Fixes the absolute start time t0 (cycle k is due at t0 + k·P).
+    pub fn start_at(&mut self, t0_ns: u64) {
+        self.t0 = t0_ns;
+    }
+
+    /// Runs cycles until `cycles` are done (0: forever) or a termination request.
+    /// Returns true if it stopped on a signal.
+    pub fn run(&mut self) -> Result<bool> {
+        let mut k = 0u64;
+        while self.cfg.cycles == 0 || k < self.cfg.cycles {
+            if self.cycle(k)? == CycleEnd::Stop {
+                return Ok(true);
+            }
+            k += 1;
+        }
+        Ok(false)
+    }
+
+    /// One cycle k (see the module docs).
+    pub fn cycle(&mut self, k: u64) -> Result<CycleEnd> {
+        let p = self.cfg.period_ns;
+        let sched = self.t0 + k * p;
+        loop {
+            match sleep_until_ns(sched) {
+                SleepOutcome::Reached => break,
+                SleepOutcome::Interrupted if self.ports.termination_requested() => {
+                    return Ok(CycleEnd::Stop);
+                }
+                SleepOutcome::Interrupted => {}
+            }
+        }
+        if self.ports.termination_requested() {
+            return Ok(CycleEnd::Stop);
+        }
+        let wake = now_ns();
+        let lateness = wake.saturating_sub(sched);
+        self.hists.wake_lateness.record(lateness);
+        if lateness >= p {
+            self.counters.overruns += 1;
+        }
+        if let Some(prev) = self.prev_wake {
+            self.hists
+                .period_jitter
+                .record((wake.saturating_sub(prev)).abs_diff(p));
+        }
+        self.prev_wake = Some(wake);
+
+        let x = self.plant.state();
+        let y = self.plant.output();
+        let params = *self.plant.params();
+        let mut state = StateSample {
+            seq: k,
+            publish_ns: 0,
+            period_ns: p,
+            theta: x[0],
+            theta_dot: x[1],
+            y,
+            omega0: params.omega0,
+            model: params.model.code(),
+            layout_version: WIRE_VERSION,
+        };
+        state.publish_ns = now_ns();
+        self.ports.publish_state(&state)?;
+        let answer = self.await_torque(k, state.publish_ns)?;
+
+        let (u, rec_r, du, sweeps, limit, miss) = match answer {
+            Some((t, recv)) => {
+                self.hists
+                    .torque_latency
+                    .record(recv.saturating_sub(t.publish_ns));
+                self.hists
+                    .round_trip
+                    .record(recv.saturating_sub(state.publish_ns));
+                self.last_r = t.r;
+                (
+                    t.u,
+                    t.r,
+                    t.du,
+                    t.qp_sweeps,
+                    t.flags & common::wire::FLAG_QP_LIMIT_HIT != 0,
+                    false,
+                )
+            }
+            None => {
+                self.counters.deadline_misses += 1;
+                self.counters.safe_torque_cycles += 1;
+                self.progress.misses.fetch_add(1, Ordering::Relaxed);
+                let u = match self.cfg.safe_torque {
+                    SafeTorque::Hold => self.last_u,
+                    SafeTorque::Zero => 0.0,
+                };
+                (u, self.last_r, u - self.last_u, 0, false, true)
+            }
+        };
+        let row = TraceRow {
+            rec: Record {
+                k,
+                t: k as f64 * params.ts,
+                r: rec_r,
+                y,
+                u,
+                du,
+                theta: x[0],
+                theta_dot: x[1],
+                qp_sweeps: sweeps,
+                qp_limit_hit: limit,
+            },
+            miss,
+        };
+        if self.trace.len() < self.trace.capacity() {
+            self.trace.push(row);
+        } else {
+            self.counters.trace_rows_dropped += 1;
+        }
+        self.last_u = u;
+        self.plant.advance(u);
+        self.counters.cycles += 1;
+        self.progress
+            .cycles
+            .store(self.counters.cycles, Ordering::Relaxed);
+        let now = now_ns();
+        for h in [
+            &mut self.hists.wake_lateness,
+            &mut self.hists.period_jitter,
+            &mut self.hists.torque_latency,
+            &mut self.hists.round_trip,
+        ] {
+            h.tick(now);
+        }
+        Ok(CycleEnd::Done)
+    }
+
+    /// Waits for torque `k` until `published + deadline`; returns it with its receive time.
+    fn await_torque(&mut self, k: u64, published: u64) -> Result<Option<(TorqueSample, u64)>> {
+        let deadline = published + self.cfg.torque_deadline_ns;
+        let spin_until = published + self.cfg.torque_spin_ns;
+        loop {
+            while let Some(t) = self.ports.try_recv_torque()? {
+                let recv = now_ns();
+                if t.validate().is_err() || t.seq > k {
+                    self.counters.rejected_samples += 1;
+                    continue;
+                }
+                if t.seq >= self.expected_torque_seq {
+                    self.counters.lost_samples += t.seq - self.expected_torque_seq;
+                    self.expected_torque_seq = t.seq + 1;
+                }
+                if t.seq < k {
+                    self.counters.late_torques += 1;
+                    continue;
+                }
+                return Ok(Some((t, recv)));
+            }
+            let now = now_ns();
+            if now >= deadline {
+                return Ok(None);
+            }
+            if now < spin_until {
+                std::hint::spin_loop();
+                continue;
+            }
+            self.ports
+                .wait_torque_event(Duration::from_nanos(deadline - now))?;
+            if self.ports.termination_requested() {
+                // finish this cycle as a miss; the next cycle start sees the request and stops
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Finishes the histograms' interval logs; call after the loop.
+    pub fn close(&mut self) {
+        let now = now_ns();
+        for h in [
+            &mut self.hists.wake_lateness,
+            &mut self.hists.period_jitter,
+            &mut self.hists.torque_latency,
+            &mut self.hists.round_trip,
+        ] {
+            h.close_interval(now);
+        }
+    }
+
+    /// The histograms in report order.
+    pub fn hist_list(&self) -> [&Hist; 4] {
+        [
+            &self.hists.wake_lateness,
+            &self.hists.period_jitter,
+            &self.hists.torque_latency,
+            &self.hists.round_trip,
+        ]
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlantConfig {
+        &self.cfg
+    }
+}
+
+/// Formats the trace as CSV ([`TRACE_HEADER`]); floats round-trip exactly.
+pub fn trace_csv(rows: &[TraceRow]) -> String {
+    let mut s = String::with_capacity(rows.len() * 170 + 100);
+    s.push_str(TRACE_HEADER);
+    s.push('\n');
+    for r in rows {
+        common::sim::csv_row(&r.rec, &mut s);
+        s.push(',');
+        s.push(if r.miss { '1' } else { '0' });
+        s.push('\n');
+    }
+    s
+}

@@ -1,0 +1,105 @@
+#!/usr/bin/env bash
+# pendulum-rt: run the plant and the controller as two real-time processes and print the report.
+#
+#   scripts/run.sh [--law L] [--model M] [--scenario S] [--plant P] [--cycles N]
+#                  [--period-ms P] [--wake W] [--out DIR] [other flags passed through]
+#
+# Defaults: --law ppid --model inverted --scenario step --plant nonlinear --cycles 100
+# --period-ms 100 --wake hybrid --out runs/<UTC timestamp>. The plant is pinned to CPU 0 and the
+# controller to CPU 1, both SCHED_FIFO 80 when permitted (each process reports what it got).
+# Other flags go to the process that knows them (see `plant-proc --help`,
+# `controller-proc run --help`); --model, --omega0, --period-ms, --cycles and --domain go to both.
+# Ctrl-C stops both cleanly; the results are written and merged either way.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$here"
+
+law=ppid model=inverted scenario=step plant=nonlinear cycles=100 period=100 wake=hybrid
+out="" domain="pendulum-$$" priority=80
+plant_args=() ctrl_args=()
+# flags of plant-proc only (value-taking), its boolean flags, and booleans of the controller
+plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --start-delay-ms --progress-s --capacity --peer-timeout-s "
+plant_bool_flags=" --no-probe "
+both_value_flags=" --omega0 --domain --priority "
+both_bool_flags=" --no-mlock "
+ctrl_bool_flags=" --allow-unstable-observer "
+
+usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }
+
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage; exit 0 ;;
+    --law) need "$@"; law=$2; shift 2 ;;
+    --model) need "$@"; model=$2; shift 2 ;;
+    --scenario) need "$@"; scenario=$2; shift 2 ;;
+    --plant) need "$@"; plant=$2; shift 2 ;;
+    --cycles) need "$@"; cycles=$2; shift 2 ;;
+    --period-ms) need "$@"; period=$2; shift 2 ;;
+    --wake) need "$@"; wake=$2; shift 2 ;;
+    --out) need "$@"; out=$2; shift 2 ;;
+    --domain) need "$@"; domain=$2; shift 2 ;;
+    --priority) need "$@"; priority=$2; shift 2 ;;
+    --*=*) flag=${1%%=*}; val=${1#*=}; set -- "$flag" "$val" "${@:2}" ;;
+    --*)
+      flag=$1
+      if [[ "$plant_bool_flags" == *" $flag "* ]]; then plant_args+=("$flag"); shift
+      elif [[ "$both_bool_flags" == *" $flag "* ]]; then plant_args+=("$flag"); ctrl_args+=("$flag"); shift
+      elif [[ "$ctrl_bool_flags" == *" $flag "* ]]; then ctrl_args+=("$flag"); shift
+      else
+        need "$@"
+        if [[ "$plant_value_flags" == *" $flag "* ]]; then plant_args+=("$flag" "$2")
+        elif [[ "$both_value_flags" == *" $flag "* ]]; then plant_args+=("$flag" "$2"); ctrl_args+=("$flag" "$2")
+        else ctrl_args+=("$flag" "$2"); fi
+        shift 2
+      fi ;;
+    *) echo "run.sh: error: unexpected argument '$1' (flags start with --; see --help)" >&2; exit 2 ;;
+  esac
+done
+[ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-$law"
+
+echo "run.sh: building (release) ..." >&2
+cargo build --release -q -p plant-proc -p controller-proc
+bin="$here/target/release"
+
+ncpu=$(nproc)
+plant_cpu=0; ctrl_cpu=1
+if [ "$ncpu" -lt 2 ]; then
+  echo "run.sh: warning: only $ncpu CPU: both processes share CPU 0" >&2; ctrl_cpu=0
+fi
+progress=0
+if awk -v c="$cycles" -v p="$period" 'BEGIN { exit !(c == 0 || c * p > 10000) }'; then progress=5; fi
+
+common_args=(--model "$model" --period-ms "$period" --cycles "$cycles" --domain "$domain" --priority "$priority" --out "$out")
+mkdir -p "$out"
+
+"$bin/controller-proc" run "${common_args[@]}" --cpu "$ctrl_cpu" --law "$law" --scenario "$scenario" --wake "$wake" \
+  "${ctrl_args[@]}" 2> >(tee "$out/controller.log" >&2) &
+ctrl_pid=$!
+"$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$plant" --progress-s "$progress" \
+  "${plant_args[@]}" 2> >(tee "$out/plant.log" >&2) &
+plant_pid=$!
+
+stop() {
+  echo "run.sh: stopping both processes ..." >&2
+  kill -TERM "$plant_pid" "$ctrl_pid" 2>/dev/null || true
+}
+trap stop INT TERM
+
+rc=0
+wait "$plant_pid" || rc=$?
+# the controller stops by itself once the plant has gone; give it a moment, then ask it to
+for _ in $(seq 50); do kill -0 "$ctrl_pid" 2>/dev/null || break; sleep 0.1; done
+kill -TERM "$ctrl_pid" 2>/dev/null || true
+crc=0
+wait "$ctrl_pid" || crc=$?
+trap - INT TERM
+
+if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then
+  "$bin/controller-proc" report --out "$out"
+fi
+echo "results: $out"
+if [ "$rc" -ne 0 ] || [ "$crc" -ne 0 ]; then
+  echo "run.sh: plant exited $rc, controller exited $crc (see $out/plant.log, $out/controller.log)" >&2
+  exit $(( rc != 0 ? rc : crc ))
+fi
