@@ -172,6 +172,7 @@ impl ControllerLoop {
             h.reserve_intervals(intervals);
         }
         let ts = cfg.period_ns as f64 / 1e9;
+        ports.prepare_publish()?;
         Ok(Self {
             cfg,
             ports,
@@ -251,6 +252,8 @@ impl ControllerLoop {
                 _reserved: 0,
             };
             self.ports.publish_torque(&torque)?;
+            // loan the next torque sample now, while idle
+            self.ports.prepare_publish()?;
             self.hists.compute.record(compute);
             self.hists.qp_sweeps.record(u64::from(a.qp_sweeps));
             if a.qp_limit_hit {

@@ -198,8 +198,9 @@ impl PlantLoop {
     }
 
     /// Fixes the absolute start time t0 (cycle k is due at t0 + k·P).
-    pub fn start_at(&mut self, t0_ns: u64) {
+    pub fn start_at(&mut self, t0_ns: u64) -> Result<()> {
         self.t0 = t0_ns;
+        self.ports.prepare_publish()
     }
 
     /// Runs cycles until `cycles` are done (0: forever) or a termination request.
@@ -313,6 +314,8 @@ impl PlantLoop {
         }
         self.last_u = u;
         self.plant.advance(u);
+        // loan the next state sample now, while idle, so the next publish only writes and sends
+        self.ports.prepare_publish()?;
         self.counters.cycles += 1;
         self.progress
             .cycles

@@ -206,7 +206,7 @@ fn run(cli: Cli) -> Result<()> {
     let (mut wall, mut cpu) = (0u64, 0u64);
     if !interrupted {
         let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
-        lp.start_at(t0);
+        lp.start_at(t0)?;
         if !cli.no_probe {
             probe = Some(Probe::start(
                 cli.rt.request(),

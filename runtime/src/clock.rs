@@ -103,6 +103,23 @@ pub fn timer_overhead(samples: usize) -> TimerOverhead {
     }
 }
 
+/// CPU time consumed by the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`), in ns. Used to
+/// report a loop's CPU share: (cpu_end − cpu_start) / (wall_end − wall_start).
+pub fn thread_cpu_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux supports.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -125,21 +142,4 @@ mod tests {
         assert!(o.min_ns <= o.p50_ns && o.p50_ns <= o.max_ns);
         assert!(o.p50_ns < 1_000_000);
     }
-}
-
-/// CPU time consumed by the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`), in ns. Used to
-/// report a loop's CPU share: (cpu_end − cpu_start) / (wall_end − wall_start).
-pub fn thread_cpu_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux supports.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    (ts.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(ts.tv_nsec as u64)
 }

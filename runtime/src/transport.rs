@@ -50,8 +50,9 @@
 //! node-counter segment (`…node.0_10_0.global_mgmt` in /dev/shm, which iceoryx2 never removes
 //! itself), so nothing of the domain is left ([`leftover_files`]).
 
+use std::cell::RefCell;
 use std::fmt::Debug;
-use std::mem::ManuallyDrop;
+use std::mem::{ManuallyDrop, MaybeUninit};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -65,6 +66,7 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use iceoryx2_bb_posix::signal::SignalHandler;
 use serde::{Deserialize, Serialize};
@@ -200,6 +202,10 @@ impl Payload for TorqueSample {}
 /// The common implementation of [`PlantPorts`] and [`ControllerPorts`].
 struct Endpoint<Tx: Payload, Rx: Payload> {
     link: ManuallyDrop<Link<Tx, Rx>>,
+    /// A sample loaned ahead of time by [`Endpoint::prepare`], so that the loan (cold after a
+    /// sleep: ~6 µs here at a 10 ms period, against ~0.35 µs when warm) is off the latency path.
+    /// Dropped before `link`.
+    loaned: RefCell<Option<SampleMutUninit<ipc::Service, MaybeUninit<Tx>, ()>>>,
     /// The listener's Unix datagram socket (owned by the listener, valid while `link` lives).
     listener_fd: libc::c_int,
     config: Config,
@@ -311,6 +317,7 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
         let listener_fd = unsafe { listener.file_descriptor().native_handle() };
 
         Ok(Self {
+            loaned: RefCell::new(None),
             listener_fd,
             link: ManuallyDrop::new(Link {
                 publisher,
@@ -329,9 +336,22 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
         })
     }
 
+    /// Loans the next outgoing sample now (no-op if one is already loaned).
+    fn prepare(&self) -> Result<()> {
+        let mut slot = self.loaned.borrow_mut();
+        if slot.is_none() {
+            *slot = Some(self.link.publisher.loan_uninit().context("loan_uninit")?);
+        }
+        Ok(())
+    }
+
     #[inline]
     fn publish(&self, v: &Tx) -> Result<()> {
-        let sample = self.link.publisher.loan_uninit().context("loan_uninit")?;
+        let prepared = self.loaned.borrow_mut().take();
+        let sample = match prepared {
+            Some(s) => s,
+            None => self.link.publisher.loan_uninit().context("loan_uninit")?,
+        };
         let sample = sample.write_payload(*v);
         sample.send().context("send")?;
         self.link.notifier.notify().context("notify")?;
@@ -447,6 +467,8 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
 
 impl<Tx: Payload, Rx: Payload> Drop for Endpoint<Tx, Rx> {
     fn drop(&mut self) {
+        // a loaned sample refers to the publisher: return it first
+        self.loaned.get_mut().take();
         // SAFETY: `link` is never used again; this is the only place it is dropped.
         unsafe { ManuallyDrop::drop(&mut self.link) };
         remove_domain_segment_if_unused(&self.config);
@@ -518,6 +540,14 @@ macro_rules! ports {
             #[inline]
             pub fn $publish(&self, v: &$tx) -> Result<()> {
                 self.0.publish(v)
+            }
+
+            #[doc = concat!("Loans the next ", $txn, " now, so that the next publish only \
+                writes and sends (call it when idle, e.g. right after a cycle). One heap \
+                allocation inside iceoryx2 0.10's `loan_uninit` (a 48-byte `Rc`).")]
+            #[inline]
+            pub fn prepare_publish(&self) -> Result<()> {
+                self.0.prepare()
             }
 
             #[doc = concat!("Takes the oldest unread ", $rxn, ", if any (non-blocking, \
