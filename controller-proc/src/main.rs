@@ -1,6 +1,7 @@
 //! `controller-proc`: the controller process of pendulum-rt, plus the offline tools `design`
 //! and `simulate`. See `--help`.
 
+mod compare_cmd;
 mod design_cmd;
 mod report_cmd;
 mod run_cmd;
@@ -29,6 +30,8 @@ enum Command {
     Run(run_cmd::RunCmd),
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),
+    /// Compare the runs of several laws: compare.json, compare.md and plots.
+    Compare(compare_cmd::CompareCmd),
 }
 
 #[global_allocator]
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Simulate(c) => c.run(),
         Command::Run(c) => c.run(),
         Command::Report(c) => c.run(),
+        Command::Compare(c) => c.run(),
     };
     runtime::cli::exit_status("controller-proc", result)
 }
