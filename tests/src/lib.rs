@@ -1,1 +1,155 @@
+//! Helpers of the two-process integration tests: build the release binaries, run the plant and
+//! the controller pinned to their CPUs in a private iceoryx2 domain, and read the results.
 
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::OnceLock;
+
+/// Paths of the two binaries, built once per test process with `cargo build --release`.
+pub fn binaries() -> &'static (PathBuf, PathBuf) {
+    static BINS: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    BINS.get_or_init(|| {
+        let root = workspace_root();
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .current_dir(&root)
+            .args([
+                "build",
+                "--release",
+                "-q",
+                "-p",
+                "plant-proc",
+                "-p",
+                "controller-proc",
+            ])
+            .status()
+            .expect("running cargo build");
+        assert!(
+            status.success(),
+            "cargo build --release of the binaries failed"
+        );
+        let dir = target_dir().join("release");
+        (dir.join("plant-proc"), dir.join("controller-proc"))
+    })
+}
+
+/// The workspace root (this crate lives in `<root>/tests`).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
+}
+
+/// The cargo target directory.
+pub fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target"))
+}
+
+/// A unique iceoryx2 domain and output directory for one test.
+pub fn scratch(tag: &str) -> (String, PathBuf) {
+    let domain = format!("t{}-{tag}", std::process::id());
+    let dir = std::env::temp_dir().join(format!("pendulum-rt-{domain}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    (domain, dir)
+}
+
+/// Starts the plant and the controller (plant on CPU 0, controller on CPU 1, SCHED_FIFO 80
+/// when permitted) with the given extra flags.
+pub fn spawn_pair(
+    domain: &str,
+    out: &Path,
+    common: &[&str],
+    plant: &[&str],
+    ctrl: &[&str],
+) -> (Child, Child) {
+    let (pb, cb) = binaries();
+    let base = [
+        "--domain",
+        domain,
+        "--out",
+        out.to_str().expect("utf-8 path"),
+        "--priority",
+        "80",
+    ];
+    let c = Command::new(cb)
+        .arg("run")
+        .args(base)
+        .args(["--cpu", "1"])
+        .args(common)
+        .args(ctrl)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn controller-proc");
+    let p = Command::new(pb)
+        .args(base)
+        .args(["--cpu", "0"])
+        .args(common)
+        .args(plant)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn plant-proc");
+    (p, c)
+}
+
+/// Waits for both and returns their outputs (plant, controller).
+pub fn wait_pair(p: Child, c: Child) -> (Output, Output) {
+    let po = p.wait_with_output().expect("plant output");
+    let co = c.wait_with_output().expect("controller output");
+    (po, co)
+}
+
+/// Both processes' stderr, for failure messages.
+pub fn logs(p: &Output, c: &Output) -> String {
+    format!(
+        "--- plant (status {:?}) ---\n{}\n--- controller (status {:?}) ---\n{}",
+        p.status.code(),
+        String::from_utf8_lossy(&p.stderr),
+        c.status.code(),
+        String::from_utf8_lossy(&c.stderr)
+    )
+}
+
+/// Runs `controller-proc` with `args` and returns its output.
+pub fn controller(args: &[&str]) -> Output {
+    Command::new(&binaries().1)
+        .args(args)
+        .output()
+        .expect("run controller-proc")
+}
+
+/// Parses a CSV with a header into (header, rows of f64).
+pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut lines = text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.is_empty());
+    let header: Vec<String> = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| {
+                    v.parse::<f64>()
+                        .unwrap_or_else(|_| panic!("bad number {v:?} in {l:?}"))
+                })
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
+
+/// Reads and parses a JSON file.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    let text =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()))
+}

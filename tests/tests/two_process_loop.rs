@@ -1,0 +1,217 @@
+//! The proof of the product: both processes, pinned to cores 0 and 1 (SCHED_FIFO when
+//! permitted), run 100 cycles at 100 ms over iceoryx2 in their own domain, with `ppid` and with
+//! `cgpc`; the run loses, rejects and misses nothing, every histogram counts every cycle, the
+//! trace equals the offline simulation, every result file parses, and no iceoryx2 file is left.
+
+use std::path::Path;
+
+use integration_tests::*;
+
+const CYCLES: usize = 100;
+
+/// Sums the counts of every interval of an `.hlog` file.
+fn hlog_total(path: &Path) -> u64 {
+    use hdrhistogram::serialization::Deserializer;
+    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut total = 0;
+    let mut de = Deserializer::new();
+    for entry in IntervalLogIterator::new(&bytes) {
+        if let LogEntry::Interval(ilh) =
+            entry.unwrap_or_else(|e| panic!("{}: {e:?}", path.display()))
+        {
+            let decoded = base64_decode(ilh.encoded_histogram());
+            let h: hdrhistogram::Histogram<u64> = de
+                .deserialize(&mut decoded.as_slice())
+                .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
+            total += h.len();
+        }
+    }
+    total
+}
+
+fn base64_decode(s: &str) -> Vec<u8> {
+    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = Vec::new();
+    let (mut buf, mut bits) = (0u32, 0);
+    for c in s.bytes().filter(|&c| c != b'=') {
+        let v = T.iter().position(|&t| t == c).expect("base64") as u32;
+        buf = (buf << 6) | v;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((buf >> bits) as u8);
+        }
+    }
+    out
+}
+
+/// The last line of the percentile table of an `.hgrm`: its TotalCount column.
+fn hgrm_total(path: &Path) -> u64 {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut last = None;
+    for l in text.lines() {
+        let cols: Vec<&str> = l.split_whitespace().collect();
+        if cols.len() >= 3 && cols[0].parse::<f64>().is_ok() && cols[1].parse::<f64>().is_ok() {
+            last = Some(cols[2].parse::<u64>().expect("TotalCount"));
+        }
+    }
+    last.unwrap_or_else(|| panic!("{}: no percentile lines", path.display()))
+}
+
+/// `plant_extra` goes to the plant and to the offline simulation (e.g. the initial state).
+fn run_law(law: &str, plant_extra: &[&str]) {
+    let extra = plant_extra;
+    let (domain, out) = scratch(law);
+    let common = ["--cycles", "100", "--period-ms", "100"];
+    let (p, c) = spawn_pair(&domain, &out, &common, extra, &["--law", law]);
+    let (po, co) = wait_pair(p, c);
+    let logs = logs(&po, &co);
+    assert!(
+        po.status.success() && co.status.success(),
+        "{law}: a process failed\n{logs}"
+    );
+
+    let rep = controller(&["report", "--out", out.to_str().unwrap()]);
+    assert!(
+        rep.status.success(),
+        "{law}: report failed: {}\n{logs}",
+        String::from_utf8_lossy(&rep.stderr)
+    );
+    let r = read_json(&out.join("report.json"));
+    let n = |k: &str| {
+        r[k].as_u64()
+            .unwrap_or_else(|| panic!("{law}: report.json {k} missing\n{logs}"))
+    };
+    assert_eq!(n("cycles"), CYCLES as u64, "{law}\n{logs}");
+    assert_eq!(n("lost_samples"), 0, "{law}\n{logs}");
+    assert_eq!(n("rejected_samples"), 0, "{law}\n{logs}");
+    assert_eq!(n("deadline_misses"), 0, "{law}\n{logs}");
+    assert_eq!(r["law"], law);
+    assert_eq!(r["model"], "inverted");
+    assert_eq!(n("period_ns"), 100_000_000);
+    assert!(
+        r["wake_mode"].is_string()
+            && r["rt"]["plant"]["policy"].is_string()
+            && r["rt"]["controller"]["policy"].is_string()
+    );
+    for (name, count) in [
+        ("wake_lateness_ns", CYCLES),
+        ("period_jitter_ns", CYCLES - 1), // intervals between consecutive wake-ups
+        ("state_latency_ns", CYCLES),
+        ("compute_ns", CYCLES),
+        ("torque_latency_ns", CYCLES),
+        ("round_trip_ns", CYCLES),
+        ("probe_wake_lateness_ns", CYCLES),
+    ] {
+        let h = &r["histograms"][name];
+        assert_eq!(
+            h["count"].as_u64(),
+            Some(count as u64),
+            "{law}: {name} count\n{logs}"
+        );
+        for k in ["min", "mean", "p50", "p90", "p99", "p999", "max"] {
+            assert!(h[k].is_number(), "{law}: {name}.{k} missing");
+        }
+        assert!(
+            h["min"].as_f64() <= h["p50"].as_f64() && h["p50"].as_f64() <= h["max"].as_f64(),
+            "{law}: {name} order"
+        );
+        assert_eq!(
+            hgrm_total(&out.join(format!("{name}.hgrm"))),
+            count as u64,
+            "{law}: {name}.hgrm"
+        );
+        assert_eq!(
+            hlog_total(&out.join(format!("{name}.hlog"))),
+            count as u64,
+            "{law}: {name}.hlog"
+        );
+    }
+    for f in ["plant.json", "controller.json"] {
+        assert!(read_json(&out.join(f)).is_object());
+    }
+    let txt = std::fs::read_to_string(out.join("report.txt")).unwrap();
+    assert!(
+        txt.contains("round_trip_ns") && txt.contains("kernel"),
+        "{law}: report.txt\n{txt}"
+    );
+
+    // the real loop equals the offline simulation (nothing lost, duplicated or reordered)
+    let (th, trace) = parse_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
+    let sim = controller(
+        &[
+            &["simulate", "--law", law, "--csv", "-"][..],
+            &common[..],
+            extra,
+        ]
+        .concat(),
+    );
+    assert!(
+        sim.status.success(),
+        "{law}: simulate failed: {}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let (sh, sim) = parse_csv(&String::from_utf8(sim.stdout).unwrap());
+    assert_eq!(trace.len(), CYCLES, "{law}: trace rows");
+    assert_eq!(sim.len(), CYCLES);
+    let miss = th.iter().position(|h| h == "miss").expect("miss column");
+    for col in [
+        "k",
+        "t",
+        "r",
+        "y",
+        "u",
+        "du",
+        "theta",
+        "theta_dot",
+        "qp_sweeps",
+        "qp_limit_hit",
+    ] {
+        let ti = th
+            .iter()
+            .position(|h| h == col)
+            .unwrap_or_else(|| panic!("trace has no {col}"));
+        let si = sh
+            .iter()
+            .position(|h| h == col)
+            .unwrap_or_else(|| panic!("simulate has no {col}"));
+        for (k, (a, b)) in trace.iter().zip(&sim).enumerate() {
+            assert!(
+                (a[ti] - b[si]).abs() <= 1e-12 * b[si].abs().max(1.0),
+                "{law}: {col} differs at k = {k}: {} vs {}",
+                a[ti],
+                b[si]
+            );
+            assert_eq!(a[miss], 0.0);
+        }
+    }
+    if law == "cgpc" {
+        let sweeps: f64 = trace
+            .iter()
+            .map(|r| r[th.iter().position(|h| h == "qp_sweeps").unwrap()])
+            .sum();
+        assert!(
+            sweeps > 0.0,
+            "cgpc: the QP was never active; the test would not cover it"
+        );
+    }
+
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(
+        left.is_empty(),
+        "{law}: iceoryx2 files left behind: {left:?}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn ppid_two_processes_100_cycles_at_100ms_equal_the_simulation() {
+    run_law("ppid", &[]);
+}
+
+#[test]
+fn cgpc_two_processes_100_cycles_at_100ms_equal_the_simulation() {
+    // start away from the observer's estimate so that the QP's constraints bind
+    run_law("cgpc", &["--theta0", "0.2"]);
+}
