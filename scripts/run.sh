@@ -56,7 +56,7 @@ while [ $# -gt 0 ]; do
     *) echo "run.sh: error: unexpected argument '$1' (flags start with --; see --help)" >&2; exit 2 ;;
   esac
 done
-[ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-$law"
+[ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-$law-$$"
 
 echo "run.sh: building (release) ..." >&2
 cargo build --release -q -p plant-proc -p controller-proc
@@ -86,13 +86,24 @@ stop() {
 }
 trap stop INT TERM
 
-rc=0
+rc=0 crc=0 ctrl_done=0
+# if the controller fails (e.g. it refuses the plant's model), stop the plant instead of
+# letting it wait for a torque that never comes
+while kill -0 "$plant_pid" 2>/dev/null; do
+  if [ "$ctrl_done" -eq 0 ] && ! kill -0 "$ctrl_pid" 2>/dev/null; then
+    wait "$ctrl_pid" || crc=$?
+    ctrl_done=1
+    [ "$crc" -eq 0 ] || kill -TERM "$plant_pid" 2>/dev/null || true
+  fi
+  sleep 0.2
+done
 wait "$plant_pid" || rc=$?
-# the controller stops by itself once the plant has gone; give it a moment, then ask it to
-for _ in $(seq 50); do kill -0 "$ctrl_pid" 2>/dev/null || break; sleep 0.1; done
-kill -TERM "$ctrl_pid" 2>/dev/null || true
-crc=0
-wait "$ctrl_pid" || crc=$?
+if [ "$ctrl_done" -eq 0 ]; then
+  # the controller stops by itself once the plant has gone; give it a moment, then ask it to
+  for _ in $(seq 50); do kill -0 "$ctrl_pid" 2>/dev/null || break; sleep 0.1; done
+  kill -TERM "$ctrl_pid" 2>/dev/null || true
+  wait "$ctrl_pid" || crc=$?
+fi
 trap - INT TERM
 
 if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then

@@ -74,7 +74,7 @@ impl RunCmd {
             .into());
         }
         let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
-        prepare_out_dir(&self.out)?;
+        prepare_out_dir(&self.out).map_err(|e| UsageError(format!("{e:#}")))?;
         let capacity = if self.cycles > 0 {
             self.cycles as usize
         } else {

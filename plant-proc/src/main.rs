@@ -160,7 +160,7 @@ fn progress_thread(p: Arc<Progress>, every_s: f64, total: u64, done: Arc<AtomicB
 fn run(cli: Cli) -> Result<()> {
     // everything the user can get wrong is checked before shared memory is touched
     let cfg = config(&cli)?;
-    prepare_out_dir(&cli.out)?;
+    prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;
 
     let granted = runtime::rt::apply(&cli.rt.request());
     for w in &granted.warnings {

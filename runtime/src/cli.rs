@@ -52,7 +52,9 @@ pub fn exit_status(name: &str, result: anyhow::Result<()>) -> std::process::Exit
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            let usage = e.downcast_ref::<UsageError>().is_some();
+            // a refused parameter, whichever layer noticed it, is the user's input
+            let usage = e.downcast_ref::<UsageError>().is_some()
+                || e.downcast_ref::<DesignError>().is_some();
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("{name}: error: {msg}");
             std::process::ExitCode::from(if usage { 2 } else { 1 })
@@ -214,8 +216,18 @@ pub struct ModelFlags {
 
 impl ModelFlags {
     /// The validated plant.
-    pub fn plant(&self) -> Result<PlantParams, DesignError> {
-        PlantParams::new(self.model.into(), self.omega0, self.period_ms / 1000.0)
+    pub fn plant(&self) -> Result<PlantParams, UsageError> {
+        if !(self.period_ms.is_finite() && self.period_ms > 0.0) {
+            return Err(UsageError(format!(
+                "--period-ms {}: must be a positive number of ms",
+                self.period_ms
+            )));
+        }
+        Ok(PlantParams::new(
+            self.model.into(),
+            self.omega0,
+            self.period_ms / 1000.0,
+        )?)
     }
 }
 

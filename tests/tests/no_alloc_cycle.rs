@@ -1,0 +1,136 @@
+//! The real-time path allocates nothing: a plant thread and a controller thread run the real
+//! loops ([`plant_proc::PlantLoop`], [`controller_proc::ControllerLoop`]) over iceoryx2 at a
+//! 2 ms period, and the counting allocator shows zero system-allocator calls on either thread
+//! during 300 cycles after a 10-cycle warm-up, for a law without a QP and for `cgpc`.
+//!
+//! iceoryx2 0.10 makes one 48-byte `Rc` per loan; on the RT threads it is served by the
+//! preallocated lock-free pool of `runtime::rtalloc` (counted separately: exactly one per
+//! publish), never by the system allocator.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use common::laws::{self, LawConfig};
+use common::{Design, DesignParams, LawKind, ModelKind, PlantKind, PlantParams, Scenario};
+use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
+use plant_proc::{PlantConfig, PlantLoop, Progress, SafeTorque};
+use runtime::rtalloc::{self, AllocCounts};
+
+#[global_allocator]
+static ALLOC: rtalloc::RtAlloc = rtalloc::RtAlloc;
+
+const WARMUP: u64 = 10;
+const CYCLES: u64 = 310;
+const PERIOD_NS: u64 = 2_000_000;
+
+fn delta(a: AllocCounts, b: AllocCounts) -> (u64, u64) {
+    (b.system - a.system, b.pool - a.pool)
+}
+
+fn run(law: LawKind, wake: WakeMode) {
+    let domain = format!("na{}-{}", std::process::id(), law.name());
+    let plant = PlantParams::new(ModelKind::Inverted, 2.5, PERIOD_NS as f64 / 1e9).unwrap();
+    let design = Design::new(DesignParams::paper_defaults(plant)).unwrap();
+    let cfg = LawConfig::default();
+    let ctrl_ready = Arc::new(AtomicBool::new(false));
+
+    let d2 = domain.clone();
+    let ready = Arc::clone(&ctrl_ready);
+    let controller = std::thread::spawn(move || {
+        let ports = runtime::transport::ControllerPorts::new(&d2).unwrap();
+        let law = laws::build(law, &design, &cfg).unwrap();
+        let lc = ControllerConfig {
+            model: ModelKind::Inverted,
+            omega0: 2.5,
+            period_ns: PERIOD_NS,
+            scenario: Scenario::Square {
+                amplitude: 0.3,
+                period_s: 0.2,
+            },
+            cycles: CYCLES,
+            wake,
+            hybrid_margin_ns: 200_000,
+            spin_limit_ns: 1_000_000,
+            capacity: CYCLES as usize,
+        };
+        let mut lp = ControllerLoop::new(lc, ports, law).unwrap();
+        ready.store(true, Ordering::Release);
+        assert!(
+            lp.ports()
+                .wait_for_peer(std::time::Duration::from_secs(20), &|| false)
+                .unwrap()
+        );
+        lp.peer_seen();
+        rtalloc::enable_pool_for_this_thread();
+        for _ in 0..WARMUP {
+            lp.cycle().unwrap();
+        }
+        let before = rtalloc::thread_counts();
+        for _ in WARMUP..CYCLES {
+            lp.cycle().unwrap();
+        }
+        let after = rtalloc::thread_counts();
+        rtalloc::disable_pool_for_this_thread();
+        (delta(before, after), lp.counters)
+    });
+
+    let pc = PlantConfig {
+        plant,
+        kind: PlantKind::Nonlinear,
+        x0: [0.2, 0.0],
+        cycles: CYCLES,
+        period_ns: PERIOD_NS,
+        torque_deadline_ns: PERIOD_NS / 2,
+        safe_torque: SafeTorque::Hold,
+        torque_spin_ns: 500_000,
+        capacity: CYCLES as usize,
+    };
+    let ports = runtime::transport::PlantPorts::new(&domain).unwrap();
+    let mut lp = PlantLoop::new(pc, ports, Arc::new(Progress::default())).unwrap();
+    while !ctrl_ready.load(Ordering::Acquire) {
+        std::thread::yield_now();
+    }
+    assert!(
+        lp.ports()
+            .wait_for_peer(std::time::Duration::from_secs(20), &|| false)
+            .unwrap()
+    );
+    lp.start_at(runtime::clock::now_ns() + 20_000_000).unwrap();
+    rtalloc::enable_pool_for_this_thread();
+    for k in 0..WARMUP {
+        lp.cycle(k).unwrap();
+    }
+    let before = rtalloc::thread_counts();
+    for k in WARMUP..CYCLES {
+        lp.cycle(k).unwrap();
+    }
+    let after = rtalloc::thread_counts();
+    rtalloc::disable_pool_for_this_thread();
+    let (plant_sys, plant_pool) = delta(before, after);
+    let ((ctrl_sys, ctrl_pool), cc) = controller.join().expect("controller thread");
+    let n = CYCLES - WARMUP;
+    assert_eq!(lp.counters.cycles, CYCLES);
+    assert_eq!(
+        cc.cycles, CYCLES,
+        "{law}: the controller answered every sample"
+    );
+    assert_eq!(
+        plant_sys, 0,
+        "{law}: plant cycle called the system allocator {plant_sys} times"
+    );
+    assert_eq!(
+        ctrl_sys, 0,
+        "{law}: controller cycle called the system allocator {ctrl_sys} times"
+    );
+    // the only allocations are iceoryx2's Rc per loan, one per publish, served by the pool
+    assert_eq!(plant_pool, n, "{law}: plant pool allocations");
+    assert_eq!(ctrl_pool, n, "{law}: controller pool allocations");
+    drop(lp);
+}
+
+#[test]
+fn plant_and_controller_cycles_never_call_the_system_allocator() {
+    run(LawKind::Ppid, WakeMode::Hybrid);
+    run(LawKind::Cgpc, WakeMode::Event);
+    run(LawKind::GpcOnline, WakeMode::Spin);
+}

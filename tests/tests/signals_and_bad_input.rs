@@ -1,0 +1,221 @@
+//! Stopping and refusing: SIGTERM mid-run and before the loop stops cleanly with the results
+//! written and no iceoryx2 file left; bad input gets a one-line error naming the value and exit
+//! status 2 before any shared memory is touched.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use integration_tests::*;
+
+fn sigterm(pid: u32) {
+    // SAFETY: kill(2) with a valid signal number on a child we spawned.
+    let rc = unsafe { libc::kill(pid as libc::pid_t, libc::SIGTERM) };
+    assert_eq!(rc, 0, "kill");
+}
+
+#[test]
+fn sigterm_mid_run_stops_both_with_results_written() {
+    let (domain, out) = scratch("sigmid");
+    let (p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "0", "--period-ms", "20"],
+        &[],
+        &["--law", "gpc"],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    sigterm(p.id());
+    sigterm(c.id());
+    let (po, co) = wait_pair(p, c);
+    let logs = logs(&po, &co);
+    assert!(po.status.success() && co.status.success(), "{logs}");
+    let plant = read_json(&out.join("plant.json"));
+    let ctrl = read_json(&out.join("controller.json"));
+    assert_eq!(plant["interrupted"], true, "{logs}");
+    let cycles = plant["counters"]["cycles"].as_u64().unwrap();
+    assert!(
+        cycles >= 20,
+        "only {cycles} cycles in 1.5 s at 20 ms\n{logs}"
+    );
+    assert!(
+        ctrl["counters"]["cycles"].as_u64().unwrap() >= cycles - 1,
+        "{logs}"
+    );
+    let (_, rows) = parse_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
+    assert_eq!(
+        rows.len() as u64,
+        cycles,
+        "one trace row per completed cycle"
+    );
+    assert_eq!(
+        plant["histograms"]["wake_lateness_ns"]["count"].as_u64(),
+        Some(cycles)
+    );
+    assert!(out.join("round_trip_ns.hgrm").exists() && out.join("compute_ns.hlog").exists());
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "files left: {left:?}");
+}
+
+#[test]
+fn sigterm_before_the_loop_stops_cleanly() {
+    let (domain, out) = scratch("sigpre");
+    let (pb, _) = binaries();
+    let child = Command::new(pb)
+        .args([
+            "--domain",
+            &domain,
+            "--out",
+            out.to_str().unwrap(),
+            "--cycles",
+            "10",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(500)); // waiting for a controller that never comes
+    let t = Instant::now();
+    sigterm(child.id());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        t.elapsed() < Duration::from_secs(5),
+        "took {:?} to stop",
+        t.elapsed()
+    );
+    let plant = read_json(&out.join("plant.json"));
+    assert_eq!(plant["interrupted"], true);
+    assert_eq!(plant["counters"]["cycles"], 0);
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "files left: {left:?}");
+}
+
+fn refused(bin: &std::path::Path, args: &[&str], needle: &str, domain: &str) {
+    let o = Command::new(bin)
+        .args(args)
+        .args(["--domain", domain])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?}: status {:?}, stderr {err}",
+        o.status.code()
+    );
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "{args:?}: not one line: {err}"
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: {err:?} does not name {needle:?}"
+    );
+    let left = runtime::transport::leftover_files(domain);
+    assert!(
+        left.is_empty(),
+        "{args:?}: shared memory was touched: {left:?}"
+    );
+}
+
+#[test]
+fn bad_input_is_refused_with_one_line_and_status_2_before_shared_memory() {
+    let (domain, out) = scratch("bad");
+    let (pb, cb) = binaries();
+    let o = out.to_str().unwrap();
+    refused(pb, &["--out", o, "--period-ms", "-5"], "-5", &domain);
+    refused(pb, &["--out", o, "--omega0", "0"], "omega0 = 0", &domain);
+    refused(
+        pb,
+        &["--out", o, "--torque-deadline-ms", "150"],
+        "150",
+        &domain,
+    );
+    refused(pb, &["--out", o, "--theta0", "nan"], "theta0", &domain);
+    refused(
+        pb,
+        &["--out", o, "--model", "upside-down"],
+        "upside-down",
+        &domain,
+    );
+    refused(pb, &["--out", o, "--cpu", "4096"], "4096", &domain);
+    refused(
+        pb,
+        &["--out", "/proc/no-such-dir"],
+        "/proc/no-such-dir",
+        &domain,
+    );
+    refused(
+        cb,
+        &["run", "--out", o, "--np", "2", "--nc", "3"],
+        "Np = 2",
+        &domain,
+    );
+    refused(cb, &["run", "--out", o, "--r", "-1"], "-1", &domain);
+    refused(
+        cb,
+        &["run", "--out", o, "--u-min", "5", "--u-max", "1"],
+        "u-min = 5",
+        &domain,
+    );
+    refused(
+        cb,
+        &["run", "--out", o, "--observer-poles", "naive10"],
+        "outside the unit circle",
+        &domain,
+    );
+    refused(
+        cb,
+        &["run", "--out", o, "--wake", "sometimes"],
+        "sometimes",
+        &domain,
+    );
+    refused(
+        cb,
+        &["run", "--out", o, "--priority", "120"],
+        "120",
+        &domain,
+    );
+    let o = Command::new(pb)
+        .args([
+            "--domain",
+            "no spaces allowed",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no spaces allowed"));
+}
+
+#[test]
+fn a_1ms_period_runs_2000_cycles_with_zero_lost_samples() {
+    let (domain, out) = scratch("1ms");
+    let (p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "2000", "--period-ms", "1"],
+        &[],
+        &["--law", "ppid"],
+    );
+    let (po, co) = wait_pair(p, c);
+    let logs = logs(&po, &co);
+    assert!(po.status.success() && co.status.success(), "{logs}");
+    let plant = read_json(&out.join("plant.json"));
+    let ctrl = read_json(&out.join("controller.json"));
+    assert_eq!(plant["counters"]["cycles"], 2000, "{logs}");
+    assert_eq!(plant["counters"]["lost_samples"], 0, "{logs}");
+    assert_eq!(ctrl["counters"]["lost_samples"], 0, "{logs}");
+    assert_eq!(plant["counters"]["rejected_samples"], 0, "{logs}");
+    assert_eq!(ctrl["counters"]["rejected_samples"], 0, "{logs}");
+    // deadline misses are reported, not asserted: the hypervisor pauses the vCPU for up to
+    // ~23 ms a few times a minute (spec/realtime.md), longer than a 0.5 ms torque deadline
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "files left: {left:?}");
+}
