@@ -18,9 +18,9 @@ law=ppid model=inverted scenario=step plant=nonlinear cycles=100 period=100 wake
 out="" domain="pendulum-$$" priority=80
 plant_args=() ctrl_args=()
 # flags of plant-proc only (value-taking), its boolean flags, and booleans of the controller
-plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --start-delay-ms --progress-s --capacity --peer-timeout-s "
+plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s "
 plant_bool_flags=" --no-probe "
-both_value_flags=" --omega0 --domain --priority "
+both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer "
 

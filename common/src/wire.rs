@@ -8,15 +8,25 @@ use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Layout version of [`StateSample`] and [`TorqueSample`]. Bump on any change of either.
-pub const WIRE_VERSION: u32 = 1;
+pub const WIRE_VERSION: u32 = 2;
 
 /// Bit in [`TorqueSample::flags`]: the QP stopped at its iteration limit this cycle.
 pub const FLAG_QP_LIMIT_HIT: u32 = 1;
 
+/// Bit in [`StateSample::flags`] and [`TorqueSample::flags`]: a *rehearsal*, not a sample.
+///
+/// Shortly before cycle k the plant may send a rehearsal state (seq k) that the controller
+/// answers at once with a rehearsal torque, without stepping its law. The exchange runs the
+/// whole publish/receive path on both cores, so that the real sample a few tens of µs later
+/// finds warm caches and TLBs: after an idle period of 100 ms the first publish costs several
+/// µs of cache and TLB misses (measured by `runtime/examples/publish_cost.rs`). Rehearsals are
+/// never counted as samples, lost or rejected; they are counted on their own.
+pub const FLAG_REHEARSAL: u32 = 2;
+
 /// One plant state, published by the plant at the start of cycle `seq`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_rt::StateSample::v1")]
+#[type_name("pendulum_rt::StateSample::v2")]
 pub struct StateSample {
     /// Cycle number k, starting at 0 and increasing by exactly one per cycle.
     pub seq: u64,
@@ -36,12 +46,16 @@ pub struct StateSample {
     pub model: u32,
     /// Always [`WIRE_VERSION`] for a sample built by this code.
     pub layout_version: u32,
+    /// Bit set of `FLAG_*` values ([`FLAG_REHEARSAL`]).
+    pub flags: u32,
+    /// Explicit padding so the layout has no implicit holes.
+    pub _reserved: u32,
 }
 
 /// The controller's answer to [`StateSample`] `seq`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_rt::TorqueSample::v1")]
+#[type_name("pendulum_rt::TorqueSample::v2")]
 pub struct TorqueSample {
     /// The `seq` of the state sample this torque answers.
     pub seq: u64,
@@ -79,6 +93,12 @@ pub enum Rejection {
 }
 
 impl StateSample {
+    /// True for a rehearsal ([`FLAG_REHEARSAL`]).
+    #[inline]
+    pub fn is_rehearsal(&self) -> bool {
+        self.flags & FLAG_REHEARSAL != 0
+    }
+
     /// Checks the fields a receiver must trust before using the sample.
     pub fn validate(&self) -> Result<(), Rejection> {
         if self.layout_version != WIRE_VERSION {
@@ -96,6 +116,12 @@ impl StateSample {
 }
 
 impl TorqueSample {
+    /// True for a rehearsal ([`FLAG_REHEARSAL`]).
+    #[inline]
+    pub fn is_rehearsal(&self) -> bool {
+        self.flags & FLAG_REHEARSAL != 0
+    }
+
     /// Checks the fields a receiver must trust before applying the torque.
     pub fn validate(&self) -> Result<(), Rejection> {
         if self.layout_version != WIRE_VERSION {
@@ -139,7 +165,7 @@ mod tests {
 
     #[test]
     fn layouts_have_no_implicit_padding() {
-        assert_eq!(std::mem::size_of::<StateSample>(), 8 * 7 + 4 * 2);
+        assert_eq!(std::mem::size_of::<StateSample>(), 8 * 7 + 4 * 4);
         assert_eq!(std::mem::size_of::<TorqueSample>(), 8 * 7 + 4 * 4);
     }
 }

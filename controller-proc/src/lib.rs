@@ -112,6 +112,8 @@ pub struct ControllerCounters {
     pub hybrid_fallbacks: u64,
     /// Samples on which the QP hit its iteration limit.
     pub qp_limit_hits: u64,
+    /// Rehearsals answered.
+    pub rehearsals: u64,
 }
 
 /// How waiting for a sample ended.
@@ -208,6 +210,10 @@ impl ControllerLoop {
             let Some((s, recv)) = self.next_state()? else {
                 return Ok(CycleEnd::Stop);
             };
+            if s.is_rehearsal() {
+                self.echo_rehearsal(&s)?;
+                continue;
+            }
             if s.validate().is_err() {
                 self.counters.rejected_samples += 1;
                 continue;
@@ -270,6 +276,27 @@ impl ControllerLoop {
             }
             return Ok(CycleEnd::Done);
         }
+    }
+
+    /// Answers a rehearsal at once, without touching the law (see `FLAG_REHEARSAL`).
+    fn echo_rehearsal(&mut self, s: &StateSample) -> Result<()> {
+        let t = TorqueSample {
+            seq: s.seq,
+            state_recv_ns: now_ns(),
+            publish_ns: now_ns(),
+            compute_ns: 0,
+            u: 0.0,
+            r: 0.0,
+            du: 0.0,
+            qp_sweeps: 0,
+            flags: common::wire::FLAG_REHEARSAL,
+            layout_version: WIRE_VERSION,
+            _reserved: 0,
+        };
+        self.ports.publish_torque(&t)?;
+        self.ports.prepare_publish()?;
+        self.counters.rehearsals += 1;
+        Ok(())
     }
 
     fn check_plant(&self, s: &StateSample) -> Result<(), ControllerError> {

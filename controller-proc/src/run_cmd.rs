@@ -28,9 +28,11 @@ pub struct RunCmd {
     /// just before the sample is due, then poll; fall back to blocking).
     #[arg(long, value_enum, default_value = "hybrid")]
     wake: WakeMode,
-    /// hybrid: wake this many µs before the next sample is due.
-    #[arg(long, default_value_t = 300.0)]
-    hybrid_margin_us: f64,
+    /// hybrid: wake this many µs before the next sample is due. It must cover the plant's
+    /// rehearsal lead plus its wake-up lateness. Default: 800 µs, or a fifth of the period if
+    /// that is shorter.
+    #[arg(long)]
+    hybrid_margin_us: Option<f64>,
     /// hybrid: poll at most this many µs past the due time before blocking.
     #[arg(long, default_value_t = 2000.0)]
     spin_limit_us: f64,
@@ -64,7 +66,10 @@ impl RunCmd {
         self.rt.validate()?;
         let period_ms = self.design.model.period_ms;
         let period_ns = (period_ms * 1e6).round() as u64;
-        let margin = us("hybrid-margin-us", self.hybrid_margin_us)?;
+        let margin = match self.hybrid_margin_us {
+            Some(v) => us("hybrid-margin-us", v)?,
+            None => (period_ns / 5).min(800_000),
+        };
         let spin = us("spin-limit-us", self.spin_limit_us)?;
         if !(self.peer_timeout_s.is_finite() && self.peer_timeout_s > 0.0) {
             return Err(UsageError(format!(
@@ -179,6 +184,7 @@ impl RunCmd {
                 ("rejected_samples", c.rejected_samples),
                 ("hybrid_fallbacks", c.hybrid_fallbacks),
                 ("qp_limit_hits", c.qp_limit_hits),
+                ("rehearsals", c.rehearsals),
             ]
             .into_iter()
             .map(|(k, v)| (k.to_string(), v))

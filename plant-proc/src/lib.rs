@@ -62,6 +62,10 @@ pub struct PlantConfig {
     pub safe_torque: SafeTorque,
     /// How long to poll for the torque before blocking on its event, ns.
     pub torque_spin_ns: u64,
+    /// Rehearsal lead, ns (0: none): wake this long before each cycle, exchange a rehearsal
+    /// with the controller (see [`common::wire::FLAG_REHEARSAL`]), then publish the real state
+    /// at the scheduled instant. Must be well below the period.
+    pub rehearsal_ns: u64,
     /// Trace rows and histogram raw values kept (for `cycles = 0`, the bound of the run's
     /// trace; rows beyond are counted in `trace_rows_dropped`).
     pub capacity: usize,
@@ -107,6 +111,21 @@ pub struct PlantCounters {
     pub late_torques: u64,
     /// Trace rows not kept because the trace was full.
     pub trace_rows_dropped: u64,
+    /// Rehearsals sent.
+    pub rehearsals: u64,
+    /// Rehearsals whose echo did not come back before the cycle's instant.
+    pub rehearsals_unanswered: u64,
+}
+
+/// What a received torque is for the current cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Verdict {
+    /// The answer for this cycle.
+    Current,
+    /// A rehearsal echo.
+    Rehearsal,
+    /// Late, rejected (counted).
+    Ignored,
 }
 
 /// How a cycle ended.
@@ -219,7 +238,9 @@ impl PlantLoop {
     /// One cycle k (see the module docs).
     pub fn cycle(&mut self, k: u64) -> Result<CycleEnd> {
         let p = self.cfg.period_ns;
-        let sched = self.t0 + k * p;
+        let due = self.t0 + k * p;
+        // the wake-up is scheduled `rehearsal_ns` before the cycle's instant
+        let sched = due - self.cfg.rehearsal_ns;
         loop {
             match sleep_until_ns(sched) {
                 SleepOutcome::Reached => break,
@@ -248,6 +269,9 @@ impl PlantLoop {
         let x = self.plant.state();
         let y = self.plant.output();
         let params = *self.plant.params();
+        if self.cfg.rehearsal_ns > 0 {
+            self.rehearse(k, due)?;
+        }
         let mut state = StateSample {
             seq: k,
             publish_ns: 0,
@@ -258,6 +282,8 @@ impl PlantLoop {
             omega0: params.omega0,
             model: params.model.code(),
             layout_version: WIRE_VERSION,
+            flags: 0,
+            _reserved: 0,
         };
         state.publish_ns = now_ns();
         self.ports.publish_state(&state)?;
@@ -332,6 +358,67 @@ impl PlantLoop {
         Ok(CycleEnd::Done)
     }
 
+    /// Sends a rehearsal for cycle `k`, waits (polling) for its echo until `due`, then polls
+    /// until `due` so that the real state is published at the scheduled instant.
+    fn rehearse(&mut self, k: u64, due: u64) -> Result<()> {
+        let x = self.plant.state();
+        let params = *self.plant.params();
+        let r = StateSample {
+            seq: k,
+            publish_ns: now_ns(),
+            period_ns: self.cfg.period_ns,
+            theta: x[0],
+            theta_dot: x[1],
+            y: self.plant.output(),
+            omega0: params.omega0,
+            model: params.model.code(),
+            layout_version: WIRE_VERSION,
+            flags: common::wire::FLAG_REHEARSAL,
+            _reserved: 0,
+        };
+        self.ports.publish_state(&r)?;
+        self.ports.prepare_publish()?;
+        self.counters.rehearsals += 1;
+        let mut answered = false;
+        while now_ns() < due {
+            if !answered && let Some(t) = self.ports.try_recv_torque()? {
+                match self.classify(&t, k) {
+                    Verdict::Rehearsal => answered = t.seq == k,
+                    // the state of cycle k is not published yet: k's torque cannot be current
+                    Verdict::Current => self.counters.rejected_samples += 1,
+                    Verdict::Ignored => {}
+                }
+            }
+            std::hint::spin_loop();
+        }
+        if !answered {
+            self.counters.rehearsals_unanswered += 1;
+        }
+        Ok(())
+    }
+
+    /// Classifies a received torque for cycle `k` and keeps the sequence accounting: rehearsal
+    /// echoes are ignored, malformed torques and torques from the future are rejected, torques
+    /// for earlier cycles are late, and skipped sequence numbers are lost.
+    fn classify(&mut self, t: &TorqueSample, k: u64) -> Verdict {
+        if t.is_rehearsal() {
+            return Verdict::Rehearsal;
+        }
+        if t.validate().is_err() || t.seq > k {
+            self.counters.rejected_samples += 1;
+            return Verdict::Ignored;
+        }
+        if t.seq >= self.expected_torque_seq {
+            self.counters.lost_samples += t.seq - self.expected_torque_seq;
+            self.expected_torque_seq = t.seq + 1;
+        }
+        if t.seq < k {
+            self.counters.late_torques += 1;
+            return Verdict::Ignored;
+        }
+        Verdict::Current
+    }
+
     /// Waits for torque `k` until `published + deadline`; returns it with its receive time.
     fn await_torque(&mut self, k: u64, published: u64) -> Result<Option<(TorqueSample, u64)>> {
         let deadline = published + self.cfg.torque_deadline_ns;
@@ -339,19 +426,9 @@ impl PlantLoop {
         loop {
             while let Some(t) = self.ports.try_recv_torque()? {
                 let recv = now_ns();
-                if t.validate().is_err() || t.seq > k {
-                    self.counters.rejected_samples += 1;
-                    continue;
+                if self.classify(&t, k) == Verdict::Current {
+                    return Ok(Some((t, recv)));
                 }
-                if t.seq >= self.expected_torque_seq {
-                    self.counters.lost_samples += t.seq - self.expected_torque_seq;
-                    self.expected_torque_seq = t.seq + 1;
-                }
-                if t.seq < k {
-                    self.counters.late_torques += 1;
-                    continue;
-                }
-                return Ok(Some((t, recv)));
             }
             let now = now_ns();
             if now >= deadline {

@@ -43,6 +43,12 @@ struct Cli {
     /// Poll for the torque this long (µs) before blocking on its event.
     #[arg(long, default_value_t = 1000.0)]
     torque_spin_us: f64,
+    /// Rehearsal lead in µs (0: off): wake this long before each cycle and exchange a
+    /// rehearsal with the controller so that the real sample finds warm caches (see
+    /// FLAG_REHEARSAL in common::wire). At most a tenth of the period. Default: 500 µs, or a
+    /// tenth of the period if that is shorter.
+    #[arg(long)]
+    rehearsal_us: Option<f64>,
     /// Directory for the results (created if needed).
     #[arg(long, default_value = "runs/last")]
     out: PathBuf,
@@ -112,6 +118,19 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
             cli.progress_s
         )));
     }
+    let rehearsal_ns = match cli.rehearsal_us {
+        None => (period_ns / 10).min(500_000),
+        Some(us) if !(us.is_finite() && us >= 0.0) => {
+            return Err(UsageError(format!("--rehearsal-us {us}: must be >= 0")));
+        }
+        Some(us) if (us * 1e3) as u64 > period_ns / 10 => {
+            return Err(UsageError(format!(
+                "--rehearsal-us {us}: must be at most a tenth of the period ({} µs)",
+                period_ns / 10_000
+            )));
+        }
+        Some(us) => (us * 1e3) as u64,
+    };
     let capacity = if cli.cycles > 0 {
         cli.cycles as usize
     } else {
@@ -126,6 +145,7 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
         torque_deadline_ns,
         safe_torque: cli.safe_torque,
         torque_spin_ns: (cli.torque_spin_us * 1e3) as u64,
+        rehearsal_ns,
         capacity,
     })
 }
@@ -263,6 +283,8 @@ fn run(cli: Cli) -> Result<()> {
             ("overruns", c.overruns),
             ("late_torques", c.late_torques),
             ("trace_rows_dropped", c.trace_rows_dropped),
+            ("rehearsals", c.rehearsals),
+            ("rehearsals_unanswered", c.rehearsals_unanswered),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
@@ -286,6 +308,7 @@ fn run(cli: Cli) -> Result<()> {
             "period_ns": cfg.period_ns,
             "torque_deadline_ns": cfg.torque_deadline_ns,
             "safe_torque": cfg.safe_torque,
+            "rehearsal_ns": cfg.rehearsal_ns,
             "x0": cfg.x0,
             "metrics": metrics,
             "probe_rt": probe.as_ref().map(|(_, g)| g),

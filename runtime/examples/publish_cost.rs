@@ -99,6 +99,8 @@ fn main() {
             omega0: 2.5,
             model: 3,
             layout_version: WIRE_VERSION,
+            flags: 0,
+            _reserved: 0,
         });
         s.send().unwrap();
         let c = now_ns();

@@ -69,6 +69,8 @@ fn state(seq: u64) -> StateSample {
         omega0: 1.0,
         model: 0,
         layout_version: WIRE_VERSION,
+        flags: 0,
+        _reserved: 0,
     }
 }
 

@@ -25,6 +25,8 @@ fn state(seq: u64) -> StateSample {
         omega0: 2.5,
         model: 0,
         layout_version: WIRE_VERSION,
+        flags: 0,
+        _reserved: 0,
     }
 }
 

@@ -83,6 +83,7 @@ fn run(law: LawKind, wake: WakeMode) {
         torque_deadline_ns: PERIOD_NS / 2,
         safe_torque: SafeTorque::Hold,
         torque_spin_ns: 500_000,
+        rehearsal_ns: 100_000,
         capacity: CYCLES as usize,
     };
     let ports = runtime::transport::PlantPorts::new(&domain).unwrap();
@@ -123,8 +124,9 @@ fn run(law: LawKind, wake: WakeMode) {
         "{law}: controller cycle called the system allocator {ctrl_sys} times"
     );
     // the only allocations are iceoryx2's Rc per loan, one per publish, served by the pool
-    assert_eq!(plant_pool, n, "{law}: plant pool allocations");
-    assert_eq!(ctrl_pool, n, "{law}: controller pool allocations");
+    // two publishes per cycle: the rehearsal and the sample
+    assert_eq!(plant_pool, 2 * n, "{law}: plant pool allocations");
+    assert_eq!(ctrl_pool, 2 * n, "{law}: controller pool allocations");
     drop(lp);
 }
 

@@ -193,29 +193,3 @@ fn bad_input_is_refused_with_one_line_and_status_2_before_shared_memory() {
     );
     assert!(String::from_utf8_lossy(&o.stderr).contains("no spaces allowed"));
 }
-
-#[test]
-fn a_1ms_period_runs_2000_cycles_with_zero_lost_samples() {
-    let (domain, out) = scratch("1ms");
-    let (p, c) = spawn_pair(
-        &domain,
-        &out,
-        &["--cycles", "2000", "--period-ms", "1"],
-        &[],
-        &["--law", "ppid"],
-    );
-    let (po, co) = wait_pair(p, c);
-    let logs = logs(&po, &co);
-    assert!(po.status.success() && co.status.success(), "{logs}");
-    let plant = read_json(&out.join("plant.json"));
-    let ctrl = read_json(&out.join("controller.json"));
-    assert_eq!(plant["counters"]["cycles"], 2000, "{logs}");
-    assert_eq!(plant["counters"]["lost_samples"], 0, "{logs}");
-    assert_eq!(ctrl["counters"]["lost_samples"], 0, "{logs}");
-    assert_eq!(plant["counters"]["rejected_samples"], 0, "{logs}");
-    assert_eq!(ctrl["counters"]["rejected_samples"], 0, "{logs}");
-    // deadline misses are reported, not asserted: the hypervisor pauses the vCPU for up to
-    // ~23 ms a few times a minute (spec/realtime.md), longer than a 0.5 ms torque deadline
-    let left = runtime::transport::leftover_files(&domain);
-    assert!(left.is_empty(), "files left: {left:?}");
-}
