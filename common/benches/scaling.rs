@@ -208,6 +208,8 @@ fn horizons() -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// Registers the sweep (hanging model), then the cross-check (inverted model), and writes the
+/// side file.
 fn bench_scaling(c: &mut Criterion) {
     let mut meta = Meta::default();
     // the sweep: hanging model, every law, every (Np, Nc)

@@ -149,6 +149,8 @@ mod tests {
             omega0: 2.5,
             model: 2,
             layout_version: WIRE_VERSION,
+            flags: 0,
+            _reserved: 0,
         }
     }
 
