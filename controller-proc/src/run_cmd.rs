@@ -1,14 +1,13 @@
 //! `controller-proc run`: the controller process against a running `plant-proc`.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
 use common::laws;
 use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
 use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError};
-use runtime::report::{ProcessReport, prepare_out_dir, write_histograms, write_json};
+use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms, write_json};
 
 /// Flags of `run`.
 #[derive(Debug, Args)]
@@ -97,15 +96,7 @@ impl RunCmd {
             capacity,
         };
 
-        let granted = runtime::rt::apply(&self.rt.request());
-        for w in &granted.warnings {
-            eprintln!("controller-proc: warning: {w}");
-        }
-        if granted.mlock {
-            runtime::rt::prefault_stack();
-        }
-        runtime::rtalloc::prefault_pool();
-        let overhead = runtime::clock::timer_overhead(100_000);
+        let mut facts = runtime::report::rt_startup("controller", &self.rt.request());
         // warm the law's code and data once, then start from a clean state
         let _ = law.step(&common::Measurement {
             r: 0.0,
@@ -122,43 +113,26 @@ impl RunCmd {
                 )
             })?;
         let cleaned = ports.startup_cleanup();
-        if cleaned.cleaned > 0 {
-            eprintln!(
-                "controller-proc: removed {} dead node(s) of domain {:?}",
-                cleaned.cleaned, self.rt.domain
-            );
-        }
         let mut lp = ControllerLoop::new(lc, ports, law)?;
-        eprintln!(
-            "controller-proc: law {kind}, waiting for the plant in domain {:?} ...",
-            self.rt.domain
-        );
-        let stop = || runtime::transport::termination_requested();
-        let connected = lp
-            .ports()
-            .wait_for_peer(Duration::from_secs_f64(self.peer_timeout_s), &stop)?;
-        let mut interrupted = runtime::transport::termination_requested();
-        if !connected && !interrupted {
-            bail!(
-                "no plant connected to domain {:?} within {} s",
-                self.rt.domain,
-                self.peer_timeout_s
-            );
-        }
-        let (mut wall, mut cpu) = (0u64, 0u64);
+        let mut interrupted = runtime::report::await_peer(
+            &mut facts,
+            cleaned,
+            "plant",
+            &self.rt.domain,
+            self.peer_timeout_s,
+            |t, stop| lp.ports().wait_for_peer(t, stop),
+        )?;
+        let mut time = LoopTime::default();
         let mut loop_error = None;
         if !interrupted {
             lp.peer_seen();
             runtime::rtalloc::enable_pool_for_this_thread();
-            let (w0, c0) = (runtime::clock::now_ns(), runtime::clock::thread_cpu_ns());
+            time = LoopTime::start();
             match lp.run() {
                 Ok(i) => interrupted = i,
                 Err(e) => loop_error = Some(e),
             }
-            (wall, cpu) = (
-                runtime::clock::now_ns() - w0,
-                runtime::clock::thread_cpu_ns() - c0,
-            );
+            time.stop();
             runtime::rtalloc::disable_pool_for_this_thread();
             lp.close();
         }
@@ -173,35 +147,20 @@ impl RunCmd {
         write_histograms(out, &hists)?;
         let c = lp.counters;
         let qp_sweeps = lp.hists.qp_sweeps.summary();
-        let report = ProcessReport {
-            process: "controller".into(),
-            rt: granted,
-            timer_overhead: overhead,
-            stale_nodes_cleaned: cleaned.cleaned,
-            counters: [
+        let report = ProcessReport::new(
+            facts,
+            &[
                 ("cycles", c.cycles),
                 ("lost_samples", c.lost_samples),
                 ("rejected_samples", c.rejected_samples),
                 ("hybrid_fallbacks", c.hybrid_fallbacks),
                 ("qp_limit_hits", c.qp_limit_hits),
                 ("rehearsals", c.rehearsals),
-            ]
-            .into_iter()
-            .map(|(k, v)| (k.to_string(), v))
-            .collect(),
-            histograms: [&lp.hists.state_latency, &lp.hists.compute]
-                .iter()
-                .map(|h| (h.name().to_string(), h.summary()))
-                .collect(),
-            loop_wall_s: wall as f64 / 1e9,
-            loop_cpu_s: cpu as f64 / 1e9,
-            loop_cpu_percent: if wall > 0 {
-                100.0 * cpu as f64 / wall as f64
-            } else {
-                0.0
-            },
+            ],
+            &[&lp.hists.state_latency, &lp.hists.compute],
+            time,
             interrupted,
-            info: serde_json::json!({
+            serde_json::json!({
                 "law": lp.law_name(),
                 "model": d.params.plant.model.name(),
                 "scenario": scenario.name(),
@@ -215,7 +174,7 @@ impl RunCmd {
                 "qp": { "sweeps": qp_sweeps, "limit_hits": c.qp_limit_hits, "max_iter": cfg.qp.max_iter, "tol": cfg.qp.tol },
                 "error": loop_error.as_ref().map(|e| format!("{e:#}")),
             }),
-        };
+        );
         write_json(&out.join("controller.json"), &report)?;
         eprintln!(
             "controller-proc: {} samples answered, {} lost, {} rejected{}; results in {}",

@@ -150,6 +150,18 @@ pub struct PlantHists {
     pub round_trip: Hist,
 }
 
+impl PlantHists {
+    /// All four, mutable (for ticking and closing the interval logs).
+    fn all_mut(&mut self) -> [&mut Hist; 4] {
+        [
+            &mut self.wake_lateness,
+            &mut self.period_jitter,
+            &mut self.torque_latency,
+            &mut self.round_trip,
+        ]
+    }
+}
+
 /// The plant's real-time loop. Everything is allocated in [`PlantLoop::new`]; a cycle
 /// allocates nothing of its own, prints nothing and does no file I/O.
 #[derive(Debug)]
@@ -347,12 +359,7 @@ impl PlantLoop {
             .cycles
             .store(self.counters.cycles, Ordering::Relaxed);
         let now = now_ns();
-        for h in [
-            &mut self.hists.wake_lateness,
-            &mut self.hists.period_jitter,
-            &mut self.hists.torque_latency,
-            &mut self.hists.round_trip,
-        ] {
+        for h in self.hists.all_mut() {
             h.tick(now);
         }
         Ok(CycleEnd::Done)
@@ -450,12 +457,7 @@ impl PlantLoop {
     /// Finishes the histograms' interval logs; call after the loop.
     pub fn close(&mut self) {
         let now = now_ns();
-        for h in [
-            &mut self.hists.wake_lateness,
-            &mut self.hists.period_jitter,
-            &mut self.hists.torque_latency,
-            &mut self.hists.round_trip,
-        ] {
+        for h in self.hists.all_mut() {
             h.close_interval(now);
         }
     }

@@ -7,13 +7,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Parser;
 use common::Metrics;
 use plant_proc::probe::Probe;
 use plant_proc::{PlantConfig, PlantLoop, Progress, SafeTorque, trace_csv};
 use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError};
-use runtime::report::{ProcessReport, prepare_out_dir, write_histograms, write_json};
+use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms, write_json};
 
 #[global_allocator]
 static ALLOC: runtime::rtalloc::RtAlloc = runtime::rtalloc::RtAlloc;
@@ -182,48 +182,24 @@ fn run(cli: Cli) -> Result<()> {
     let cfg = config(&cli)?;
     prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;
 
-    let granted = runtime::rt::apply(&cli.rt.request());
-    for w in &granted.warnings {
-        eprintln!("plant-proc: warning: {w}");
-    }
-    if granted.mlock {
-        runtime::rt::prefault_stack();
-    }
-    runtime::rtalloc::prefault_pool();
-    let overhead = runtime::clock::timer_overhead(100_000);
-
+    let mut facts = runtime::report::rt_startup("plant", &cli.rt.request());
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)
         .with_context(|| format!("opening the plant's ports in domain {:?}", cli.rt.domain))?;
     let cleaned = ports.startup_cleanup();
-    if cleaned.cleaned > 0 {
-        eprintln!(
-            "plant-proc: removed {} dead node(s) of domain {:?}",
-            cleaned.cleaned, cli.rt.domain
-        );
-    }
     let progress = Arc::new(Progress::default());
     let mut lp = PlantLoop::new(cfg.clone(), ports, Arc::clone(&progress))?;
-
-    eprintln!(
-        "plant-proc: waiting for the controller in domain {:?} ...",
-        cli.rt.domain
-    );
-    let stop = || runtime::transport::termination_requested();
-    let connected = lp
-        .ports()
-        .wait_for_peer(Duration::from_secs_f64(cli.peer_timeout_s), &stop)?;
-    let mut interrupted = runtime::transport::termination_requested();
-    if !connected && !interrupted {
-        bail!(
-            "no controller connected to domain {:?} within {} s",
-            cli.rt.domain,
-            cli.peer_timeout_s
-        );
-    }
+    let mut interrupted = runtime::report::await_peer(
+        &mut facts,
+        cleaned,
+        "controller",
+        &cli.rt.domain,
+        cli.peer_timeout_s,
+        |t, stop| lp.ports().wait_for_peer(t, stop),
+    )?;
 
     let done = Arc::new(AtomicBool::new(false));
     let mut probe = None;
-    let (mut wall, mut cpu) = (0u64, 0u64);
+    let mut time = LoopTime::default();
     if !interrupted {
         let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
         lp.start_at(t0)?;
@@ -245,12 +221,9 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         runtime::rtalloc::enable_pool_for_this_thread();
-        let (w0, c0) = (runtime::clock::now_ns(), runtime::clock::thread_cpu_ns());
+        time = LoopTime::start();
         interrupted = lp.run()?;
-        (wall, cpu) = (
-            runtime::clock::now_ns() - w0,
-            runtime::clock::thread_cpu_ns() - c0,
-        );
+        time.stop();
         runtime::rtalloc::disable_pool_for_this_thread();
         lp.close();
     }
@@ -269,12 +242,9 @@ fn run(cli: Cli) -> Result<()> {
     let c = lp.counters;
     let records: Vec<common::Record> = lp.trace.iter().map(|r| r.rec).collect();
     let metrics = Metrics::from_records(&records, cfg.plant.ts);
-    let report = ProcessReport {
-        process: "plant".into(),
-        rt: granted,
-        timer_overhead: overhead,
-        stale_nodes_cleaned: cleaned.cleaned,
-        counters: [
+    let report = ProcessReport::new(
+        facts,
+        &[
             ("cycles", c.cycles),
             ("lost_samples", c.lost_samples),
             ("rejected_samples", c.rejected_samples),
@@ -285,23 +255,11 @@ fn run(cli: Cli) -> Result<()> {
             ("trace_rows_dropped", c.trace_rows_dropped),
             ("rehearsals", c.rehearsals),
             ("rehearsals_unanswered", c.rehearsals_unanswered),
-        ]
-        .into_iter()
-        .map(|(k, v)| (k.to_string(), v))
-        .collect(),
-        histograms: hists
-            .iter()
-            .map(|h| (h.name().to_string(), h.summary()))
-            .collect(),
-        loop_wall_s: wall as f64 / 1e9,
-        loop_cpu_s: cpu as f64 / 1e9,
-        loop_cpu_percent: if wall > 0 {
-            100.0 * cpu as f64 / wall as f64
-        } else {
-            0.0
-        },
+        ],
+        &hists,
+        time,
         interrupted,
-        info: serde_json::json!({
+        serde_json::json!({
             "model": cfg.plant.model.name(),
             "plant": cfg.kind.name(),
             "omega0": cfg.plant.omega0,
@@ -313,7 +271,7 @@ fn run(cli: Cli) -> Result<()> {
             "metrics": metrics,
             "probe_rt": probe.as_ref().map(|(_, g)| g),
         }),
-    };
+    );
     write_json(&out.join("plant.json"), &report)?;
     eprintln!(
         "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns{}; results in {}",

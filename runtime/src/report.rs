@@ -309,3 +309,128 @@ pub fn text_report(r: &serde_json::Value) -> String {
     }
     s
 }
+
+/// Wall and thread-CPU time of a loop, for [`ProcessReport`]'s `loop_*` fields.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LoopTime {
+    wall0: u64,
+    cpu0: u64,
+    /// Wall time of the loop, ns (CLOCK_MONOTONIC).
+    pub wall_ns: u64,
+    /// CPU time of the loop thread, ns (CLOCK_THREAD_CPUTIME_ID).
+    pub cpu_ns: u64,
+}
+
+impl LoopTime {
+    /// Starts timing (call on the loop thread, just before the loop).
+    pub fn start() -> Self {
+        Self {
+            wall0: crate::clock::now_ns(),
+            cpu0: crate::clock::thread_cpu_ns(),
+            ..Self::default()
+        }
+    }
+
+    /// Stops timing (on the same thread, just after the loop).
+    pub fn stop(&mut self) {
+        self.wall_ns = crate::clock::now_ns().saturating_sub(self.wall0);
+        self.cpu_ns = crate::clock::thread_cpu_ns().saturating_sub(self.cpu0);
+    }
+}
+
+/// What a process knows about itself at the end of a run, besides its measurements.
+#[derive(Debug, Clone)]
+pub struct ProcessFacts {
+    /// `"plant"` or `"controller"`.
+    pub process: &'static str,
+    /// RT set-up as granted.
+    pub rt: RtGranted,
+    /// Timer overhead measured at start-up.
+    pub timer_overhead: TimerOverhead,
+    /// Dead nodes cleaned at start-up.
+    pub stale_nodes_cleaned: u64,
+}
+
+impl ProcessReport {
+    /// Assembles a report from the facts, the counters, the histograms and the loop's timing.
+    pub fn new(
+        facts: ProcessFacts,
+        counters: &[(&str, u64)],
+        hists: &[&Hist],
+        time: LoopTime,
+        interrupted: bool,
+        info: serde_json::Value,
+    ) -> Self {
+        let (wall, cpu) = (time.wall_ns, time.cpu_ns);
+        Self {
+            process: facts.process.to_string(),
+            rt: facts.rt,
+            timer_overhead: facts.timer_overhead,
+            stale_nodes_cleaned: facts.stale_nodes_cleaned,
+            counters: counters.iter().map(|(k, v)| (k.to_string(), *v)).collect(),
+            histograms: hists
+                .iter()
+                .map(|h| (h.name().to_string(), h.summary()))
+                .collect(),
+            loop_wall_s: wall as f64 / 1e9,
+            loop_cpu_s: cpu as f64 / 1e9,
+            loop_cpu_percent: if wall > 0 {
+                100.0 * cpu as f64 / wall as f64
+            } else {
+                0.0
+            },
+            interrupted,
+            info,
+        }
+    }
+}
+
+/// The start-up both processes share, before their ports exist: applies the RT request,
+/// prints each refused privilege as a warning, pre-faults the stack and the allocator pool,
+/// and measures the timer overhead.
+pub fn rt_startup(process: &'static str, req: &crate::rt::RtRequest) -> ProcessFacts {
+    let rt = crate::rt::apply(req);
+    for w in &rt.warnings {
+        eprintln!("{process}-proc: warning: {w}");
+    }
+    if rt.mlock {
+        crate::rt::prefault_stack();
+    }
+    crate::rtalloc::prefault_pool();
+    let timer_overhead = crate::clock::timer_overhead(100_000);
+    ProcessFacts {
+        process,
+        rt,
+        timer_overhead,
+        stale_nodes_cleaned: 0,
+    }
+}
+
+/// Reports the start-up clean-up and waits for the peer with `wait` (the ports'
+/// `wait_for_peer`). Returns `Ok(true)` if a termination request came first, `Ok(false)` once
+/// the peer is there, and an error naming the domain when `timeout_s` passes.
+pub fn await_peer(
+    facts: &mut ProcessFacts,
+    cleaned: crate::transport::CleanupReport,
+    peer: &str,
+    domain: &str,
+    timeout_s: f64,
+    wait: impl FnOnce(std::time::Duration, &dyn Fn() -> bool) -> Result<bool>,
+) -> Result<bool> {
+    let process = facts.process;
+    facts.stale_nodes_cleaned = cleaned.cleaned;
+    if cleaned.cleaned > 0 {
+        eprintln!(
+            "{process}-proc: removed {} dead node(s) of domain {domain:?}",
+            cleaned.cleaned
+        );
+    }
+    eprintln!("{process}-proc: waiting for the {peer} in domain {domain:?} ...");
+    let stop = || crate::transport::termination_requested();
+    let connected = wait(std::time::Duration::from_secs_f64(timeout_s), &stop)?;
+    let interrupted = crate::transport::termination_requested();
+    if !connected && !interrupted {
+        anyhow::bail!("no {peer} connected to domain {domain:?} within {timeout_s} s");
+    }
+    Ok(interrupted)
+}
