@@ -193,3 +193,40 @@ fn bad_input_is_refused_with_one_line_and_status_2_before_shared_memory() {
     );
     assert!(String::from_utf8_lossy(&o.stderr).contains("no spaces allowed"));
 }
+
+#[test]
+fn a_controller_designed_for_another_model_refuses_the_plant() {
+    let (domain, out) = scratch("mismatch");
+    let (p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "20", "--period-ms", "20"],
+        &["--model", "hanging"],
+        &[],
+    );
+    let co = c.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&co.stderr).to_string();
+    // the controller stops at the first sample with an error naming both models
+    assert_eq!(co.status.code(), Some(1), "{err}");
+    assert!(err.contains("hanging") && err.contains("inverted"), "{err}");
+    let ctrl = read_json(&out.join("controller.json"));
+    assert_eq!(ctrl["counters"]["cycles"], 0);
+    assert!(
+        ctrl["info"]["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("hanging")
+    );
+    // the plant, left without answers, misses its deadlines and still finishes cleanly
+    let po = p.wait_with_output().unwrap();
+    assert!(
+        po.status.success(),
+        "{}",
+        String::from_utf8_lossy(&po.stderr)
+    );
+    let plant = read_json(&out.join("plant.json"));
+    assert_eq!(plant["counters"]["deadline_misses"], 20);
+    assert_eq!(plant["counters"]["safe_torque_cycles"], 20);
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "files left: {left:?}");
+}
