@@ -77,9 +77,27 @@ fi
 n_laws=$(wc -w <<<"$laws"); n_fig=$(( $(wc -w <<<"$fig_scenarios") * 2 ))
 total=$(( n_laws + n_fig ))
 
+# the source the binaries are built from (run.sh rebuilds before every run: if someone edits
+# the tree during the comparison, the runs may not share one build)
+source_id() {
+  if git rev-parse --git-dir >/dev/null 2>&1; then
+    echo "$(git rev-parse --short HEAD 2>/dev/null || echo none) $( (git diff HEAD -- . ':!docs' ':!runs' 2>/dev/null || true) | cksum | cut -d' ' -f1)"
+  else
+    echo "no-git"
+  fi
+}
+src0=$(source_id)
+echo "$src0" >"$out/logs/source.txt"
+
 # one run of scripts/run.sh; $1 = progress label, $2 = run directory, rest = flags
 one_run() {
   local label=$1 dir=$2; shift 2
+  local src
+  src=$(source_id)
+  if [ "$src" != "$src0" ]; then
+    echo "compare.sh: warning: the source changed since the first run ($src0 -> $src): the runs may not share one build" >&2
+    echo "$(basename "$dir"): $src" >>"$out/logs/source.txt"
+  fi
   local log="$out/logs/$(basename "$dir").log"
   echo "compare.sh: $label ..." >&2
   local t0=$SECONDS
