@@ -306,28 +306,7 @@ mod hlog {
 
     /// The summary of `h`, as the runtime computes it.
     pub fn summary(h: &Histogram<u64>) -> Summary {
-        if h.is_empty() {
-            return Summary {
-                count: 0,
-                min: 0,
-                mean: 0.0,
-                p50: 0,
-                p90: 0,
-                p99: 0,
-                p999: 0,
-                max: 0,
-            };
-        }
-        Summary {
-            count: h.len(),
-            min: h.min(),
-            mean: h.mean(),
-            p50: h.value_at_quantile(0.5),
-            p90: h.value_at_quantile(0.9),
-            p99: h.value_at_quantile(0.99),
-            p999: h.value_at_quantile(0.999),
-            max: h.max(),
-        }
+        Summary::of(h)
     }
 }
 

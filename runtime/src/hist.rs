@@ -101,6 +101,34 @@ pub struct Hist {
     marks_dropped: u64,
 }
 
+impl Summary {
+    /// The summary of any histogram of ns values (all zero when it is empty).
+    pub fn of(h: &Histogram<u64>) -> Self {
+        if h.is_empty() {
+            return Summary {
+                count: 0,
+                min: 0,
+                mean: 0.0,
+                p50: 0,
+                p90: 0,
+                p99: 0,
+                p999: 0,
+                max: 0,
+            };
+        }
+        Summary {
+            count: h.len(),
+            min: h.min(),
+            mean: h.mean(),
+            p50: h.value_at_quantile(0.50),
+            p90: h.value_at_quantile(0.90),
+            p99: h.value_at_quantile(0.99),
+            p999: h.value_at_quantile(0.999),
+            max: h.max(),
+        }
+    }
+}
+
 impl Hist {
     /// Creates the histogram before the loop, with one-second intervals.
     ///
@@ -224,29 +252,7 @@ impl Hist {
 
     /// Percentile summary of the whole run.
     pub fn summary(&self) -> Summary {
-        let h = &self.h;
-        if h.is_empty() {
-            return Summary {
-                count: 0,
-                min: 0,
-                mean: 0.0,
-                p50: 0,
-                p90: 0,
-                p99: 0,
-                p999: 0,
-                max: 0,
-            };
-        }
-        Summary {
-            count: h.len(),
-            min: h.min(),
-            mean: h.mean(),
-            p50: h.value_at_quantile(0.50),
-            p90: h.value_at_quantile(0.90),
-            p99: h.value_at_quantile(0.99),
-            p999: h.value_at_quantile(0.999),
-            max: h.max(),
-        }
+        Summary::of(&self.h)
     }
 
     /// The percentile distribution in the text format HdrHistogram's
