@@ -128,6 +128,17 @@ enum Verdict {
     Ignored,
 }
 
+/// How waiting for a torque ended.
+#[derive(Debug, Clone, Copy)]
+enum Waited {
+    /// The torque of this cycle and its receive time.
+    Got(TorqueSample, u64),
+    /// The deadline passed.
+    Missed,
+    /// SIGINT/SIGTERM arrived.
+    Stop,
+}
+
 /// How a cycle ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CycleEnd {
@@ -299,7 +310,11 @@ impl PlantLoop {
         };
         state.publish_ns = now_ns();
         self.ports.publish_state(&state)?;
-        let answer = self.await_torque(k, state.publish_ns)?;
+        let answer = match self.await_torque(k, state.publish_ns)? {
+            Waited::Got(t, recv) => Some((t, recv)),
+            Waited::Missed => None,
+            Waited::Stop => return Ok(CycleEnd::Stop),
+        };
 
         let (u, rec_r, du, sweeps, limit, miss) = match answer {
             Some((t, recv)) => {
@@ -426,20 +441,21 @@ impl PlantLoop {
         Verdict::Current
     }
 
-    /// Waits for torque `k` until `published + deadline`; returns it with its receive time.
-    fn await_torque(&mut self, k: u64, published: u64) -> Result<Option<(TorqueSample, u64)>> {
+    /// Waits for torque `k` until `published + deadline`; returns it with its receive time,
+    /// `None` on a miss, or an error-free stop request as [`Waited::Stop`].
+    fn await_torque(&mut self, k: u64, published: u64) -> Result<Waited> {
         let deadline = published + self.cfg.torque_deadline_ns;
         let spin_until = published + self.cfg.torque_spin_ns;
         loop {
             while let Some(t) = self.ports.try_recv_torque()? {
                 let recv = now_ns();
                 if self.classify(&t, k) == Verdict::Current {
-                    return Ok(Some((t, recv)));
+                    return Ok(Waited::Got(t, recv));
                 }
             }
             let now = now_ns();
             if now >= deadline {
-                return Ok(None);
+                return Ok(Waited::Missed);
             }
             if now < spin_until {
                 std::hint::spin_loop();
@@ -448,8 +464,8 @@ impl PlantLoop {
             self.ports
                 .wait_torque_event(Duration::from_nanos(deadline - now))?;
             if self.ports.termination_requested() {
-                // finish this cycle as a miss; the next cycle start sees the request and stops
-                return Ok(None);
+                // the cycle is abandoned: not a miss, not a trace row
+                return Ok(Waited::Stop);
             }
         }
     }
