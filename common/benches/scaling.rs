@@ -264,5 +264,13 @@ fn bench_scaling(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench_scaling);
+criterion_group! {
+    name = benches;
+    // 22 designs × 9 laws: short windows by default (about 6 min in all, the figures of
+    // docs/SCALING.md); criterion's --warm-up-time/--measurement-time still override them
+    config = Criterion::default()
+        .warm_up_time(std::time::Duration::from_millis(300))
+        .measurement_time(std::time::Duration::from_secs(1));
+    targets = bench_scaling
+}
 criterion_main!(benches);
