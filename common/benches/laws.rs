@@ -4,6 +4,8 @@
 //! step to 0.5 from θ0 = 0.2, nonlinear plant, 200 samples), so branches and QP activity are
 //! those of a real run; at the end of the 200 samples the law is reset (once per 200 steps).
 
+mod support;
+
 use std::hint::black_box;
 
 use common::laws::{self, LawConfig};
@@ -39,18 +41,7 @@ fn bench_steps(c: &mut Criterion) {
     for kind in LawKind::ALL {
         let ms = measurements(&d, kind, &cfg);
         let mut law = laws::build(kind, &d, &cfg).unwrap();
-        let mut i = 0;
-        g.bench_function(kind.name(), |b| {
-            b.iter(|| {
-                if i == ms.len() {
-                    law.reset();
-                    i = 0;
-                }
-                let a = law.step(black_box(&ms[i]));
-                i += 1;
-                black_box(a)
-            })
-        });
+        g.bench_function(kind.name(), |b| support::step_through(b, law.as_mut(), &ms));
     }
     g.finish();
 }

@@ -33,7 +33,8 @@
 //! how many of the 200 steps hit the iteration limit, and the designs that were skipped and
 //! why. `scripts/scaling.sh` turns both into `docs/SCALING.md`.
 
-use std::hint::black_box;
+mod support;
+
 
 use common::laws::{self, LawConfig};
 use common::sim::simulate;
@@ -173,17 +174,8 @@ fn bench_one(
         "id": id(np, nc),
     }));
     let mut law = laws::build(v.kind, d, &v.cfg).unwrap();
-    let mut i = 0;
     g.bench_function(BenchmarkId::from_parameter(id(np, nc)), |b| {
-        b.iter(|| {
-            if i == ms.len() {
-                law.reset();
-                i = 0;
-            }
-            let a = law.step(black_box(&ms[i]));
-            i += 1;
-            black_box(a)
-        })
+        support::step_through(b, law.as_mut(), &ms)
     });
 }
 
