@@ -35,7 +35,6 @@
 
 mod support;
 
-
 use common::laws::{self, LawConfig};
 use common::sim::simulate;
 use common::*;
