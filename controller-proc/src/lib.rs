@@ -331,7 +331,8 @@ impl ControllerLoop {
                 };
                 let due = last + self.cfg.period_ns;
                 let wake_at = due.saturating_sub(self.cfg.hybrid_margin_ns);
-                while sleep_until_ns(wake_at) == SleepOutcome::Interrupted {
+                // (after a rehearsal echo the wake-up is usually already due: no system call)
+                while now_ns() < wake_at && sleep_until_ns(wake_at) == SleepOutcome::Interrupted {
                     if self.ports.termination_requested() {
                         return Ok(None);
                     }

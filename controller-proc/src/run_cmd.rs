@@ -126,8 +126,9 @@ impl RunCmd {
         let mut loop_error = None;
         if !interrupted {
             lp.peer_seen();
+            lp.ports().warm_up()?;
             runtime::rtalloc::enable_pool_for_this_thread();
-            time = LoopTime::start();
+            time = LoopTime::start("controller");
             match lp.run() {
                 Ok(i) => interrupted = i,
                 Err(e) => loop_error = Some(e),

@@ -199,6 +199,7 @@ pub fn run(cli: Cli) -> Result<()> {
     let mut time = LoopTime::default();
     if !interrupted {
         let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
+        lp.ports().warm_up()?;
         lp.start_at(t0)?;
         if !cli.no_probe {
             probe = Some(Probe::start(
@@ -218,7 +219,7 @@ pub fn run(cli: Cli) -> Result<()> {
             );
         }
         runtime::rtalloc::enable_pool_for_this_thread();
-        time = LoopTime::start();
+        time = LoopTime::start("plant");
         interrupted = lp.run()?;
         time.stop();
         runtime::rtalloc::disable_pool_for_this_thread();

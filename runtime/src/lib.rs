@@ -13,6 +13,7 @@
 
 #![warn(missing_docs)]
 
+pub mod activity;
 pub mod cli;
 pub mod clock;
 pub mod hist;

@@ -35,6 +35,11 @@ pub struct ProcessReport {
     pub loop_cpu_s: f64,
     /// 100·loop_cpu_s/loop_wall_s.
     pub loop_cpu_percent: f64,
+    /// What the kernel counted for the loop thread over the loop: read/write system calls and
+    /// bytes, page faults, context switches (see [`crate::activity::ThreadActivity`]); `None`
+    /// where `/proc/thread-self/io` is unavailable or the loop did not run.
+    #[serde(default)]
+    pub loop_thread: Option<crate::activity::ThreadActivity>,
     /// Whether the loop ended on SIGINT/SIGTERM.
     pub interrupted: bool,
     /// Process-specific facts (model, law, wake mode, tracking metrics, QP statistics, ...).
@@ -130,6 +135,7 @@ pub fn merge(dir: &Path, machine: &MachineInfo) -> Result<String> {
         "histograms": histograms,
         "compute_net_ns": compute_net,
         "cpu_percent": { "plant": plant.loop_cpu_percent, "controller": ctrl.loop_cpu_percent },
+        "rt_thread": { "plant": plant.loop_thread, "controller": ctrl.loop_thread },
         "metrics": info(&plant, "metrics"),
         "qp": info(&ctrl, "qp"),
         "interrupted": plant.interrupted || ctrl.interrupted,
@@ -234,6 +240,23 @@ pub fn text_report(r: &serde_json::Value) -> String {
             ""
         }
     );
+    for p in ["plant", "controller"] {
+        let a = &r["rt_thread"][p];
+        if a.is_object() {
+            let _ = writeln!(
+                s,
+                "{p:<10}: loop thread (kernel's counts): {} write / {} read syscalls, {} B written, {} B read | page faults {} minor, {} major | switches {} voluntary, {} involuntary",
+                a["write_syscalls"],
+                a["read_syscalls"],
+                a["bytes_written"],
+                a["bytes_read"],
+                a["minor_faults"],
+                a["major_faults"],
+                a["voluntary_switches"],
+                a["involuntary_switches"],
+            );
+        }
+    }
     let to = &r["timer_overhead"]["controller"];
     let _ = writeln!(
         s,
@@ -264,7 +287,7 @@ pub fn text_report(r: &serde_json::Value) -> String {
             s,
             "{:<24} {:>8} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}",
             name,
-            v["count"],
+            v["count"].to_string(),
             f("min"),
             f("mean"),
             f("p50"),
@@ -300,7 +323,8 @@ pub fn text_report(r: &serde_json::Value) -> String {
         );
     }
     let qp = &r["qp"];
-    if qp.is_object() && qp["sweeps"].is_object() {
+    let qp_used = r["law"] == "cgpc" || qp["sweeps"]["max"].as_u64().unwrap_or(0) > 0;
+    if qp.is_object() && qp["sweeps"].is_object() && qp_used {
         let _ = writeln!(
             s,
             "QP: sweeps p50 {} p99 {} max {} | iteration limit hit {} times",
@@ -310,29 +334,41 @@ pub fn text_report(r: &serde_json::Value) -> String {
     s
 }
 
-/// Wall and thread-CPU time of a loop, for [`ProcessReport`]'s `loop_*` fields.
-#[derive(Debug, Clone, Copy, Default)]
+/// Wall and thread-CPU time of a loop, and what the kernel counted for the loop thread
+/// ([`crate::activity`]), for [`ProcessReport`]'s `loop_*` fields.
+#[derive(Debug, Default)]
 pub struct LoopTime {
     wall0: u64,
     cpu0: u64,
+    window: Option<crate::activity::Window>,
     /// Wall time of the loop, ns (CLOCK_MONOTONIC).
     pub wall_ns: u64,
     /// CPU time of the loop thread, ns (CLOCK_THREAD_CPUTIME_ID).
     pub cpu_ns: u64,
+    /// The kernel's counters for the loop thread over the loop (`None` where unavailable).
+    pub activity: Option<crate::activity::ThreadActivity>,
 }
 
 impl LoopTime {
-    /// Starts timing (call on the loop thread, just before the loop).
-    pub fn start() -> Self {
+    /// Starts timing (call on the loop thread, just before the loop); the thread is named
+    /// [`crate::activity::rt_thread_name`] of `process` until [`LoopTime::stop`].
+    pub fn start(process: &str) -> Self {
+        let cpu0 = crate::clock::thread_cpu_ns();
+        let wall0 = crate::clock::now_ns();
+        let window = Some(crate::activity::Window::start(
+            crate::activity::rt_thread_name(process),
+        ));
         Self {
-            wall0: crate::clock::now_ns(),
-            cpu0: crate::clock::thread_cpu_ns(),
+            wall0,
+            cpu0,
+            window,
             ..Self::default()
         }
     }
 
     /// Stops timing (on the same thread, just after the loop).
     pub fn stop(&mut self) {
+        self.activity = self.window.take().and_then(crate::activity::Window::stop);
         self.wall_ns = crate::clock::now_ns().saturating_sub(self.wall0);
         self.cpu_ns = crate::clock::thread_cpu_ns().saturating_sub(self.cpu0);
     }
@@ -379,6 +415,7 @@ impl ProcessReport {
             } else {
                 0.0
             },
+            loop_thread: time.activity,
             interrupted,
             info,
         }

@@ -572,6 +572,18 @@ macro_rules! ports {
                 self.0.wait_event(timeout)
             }
 
+            /// Makes the first use of both event sockets before the loop, so that the loop's
+            /// first cycle makes no system call a later one does not: iceoryx2 0.10 switches a
+            /// listener's and a notifier's Unix socket to non-blocking mode (`fcntl` F_GETFL +
+            /// F_SETFL) on first use. Drains pending notifications and sends one to the peer,
+            /// which treats it like any spurious wake-up (a notification is always followed by
+            /// a `try_recv_*`). Call once the peer is connected.
+            pub fn warm_up(&self) -> Result<()> {
+                self.0.drain_events()?;
+                self.0.link.notifier.notify().context("notify")?;
+                Ok(())
+            }
+
             /// Discards pending notifications of the incoming event without blocking; returns
             /// how many there were. Allocation-free.
             #[inline]

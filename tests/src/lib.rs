@@ -66,7 +66,29 @@ pub fn spawn_pair(
     plant: &[&str],
     ctrl: &[&str],
 ) -> (Child, Child) {
+    spawn_pair_wrapped(&[], &[], domain, out, common, plant, ctrl)
+}
+
+/// [`spawn_pair`], each process started through a wrapper command (e.g. `strace -o FILE`):
+/// `plant_wrap` and `ctrl_wrap` are the wrapper's program and arguments (empty: none).
+pub fn spawn_pair_wrapped(
+    plant_wrap: &[&str],
+    ctrl_wrap: &[&str],
+    domain: &str,
+    out: &Path,
+    common: &[&str],
+    plant: &[&str],
+    ctrl: &[&str],
+) -> (Child, Child) {
     let (pb, cb) = binaries();
+    let command = |wrap: &[&str], bin: &Path| match wrap.split_first() {
+        Some((prog, args)) => {
+            let mut c = Command::new(prog);
+            c.args(args).arg(bin);
+            c
+        }
+        None => Command::new(bin),
+    };
     let base = [
         "--domain",
         domain,
@@ -75,7 +97,7 @@ pub fn spawn_pair(
         "--priority",
         "80",
     ];
-    let c = Command::new(cb)
+    let c = command(ctrl_wrap, cb)
         .arg("run")
         .args(base)
         .args(["--cpu", "1"])
@@ -85,7 +107,7 @@ pub fn spawn_pair(
         .stderr(Stdio::piped())
         .spawn()
         .expect("spawn controller-proc");
-    let p = Command::new(pb)
+    let p = command(plant_wrap, pb)
         .args(base)
         .args(["--cpu", "0"])
         .args(common)

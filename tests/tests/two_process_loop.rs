@@ -1,7 +1,8 @@
 //! The proof of the product: both processes, pinned to cores 0 and 1 (SCHED_FIFO when
 //! permitted), run 100 cycles at 100 ms over iceoryx2 in their own domain, with `ppid` and with
 //! `cgpc`; the run loses, rejects and misses nothing, every histogram counts every cycle, the
-//! trace equals the offline simulation, every result file parses, and no iceoryx2 file is left.
+//! trace equals the offline simulation, every result file parses, no iceoryx2 file is left, and
+//! the kernel counted no read, write or page fault on either loop thread.
 
 use std::path::Path;
 
@@ -130,6 +131,29 @@ fn run_law(law: &str, plant_extra: &[&str]) {
             hlog_total(&out.join(format!("{name}.hlog"))),
             count as u64,
             "{law}: {name}.hlog"
+        );
+    }
+    // the kernel's own counts for each loop thread: nothing printed, no file I/O, and with
+    // mlockall granted no page fault (runtime::activity)
+    for p in ["plant", "controller"] {
+        let a = &r["rt_thread"][p];
+        assert!(a.is_object(), "{law}: rt_thread.{p} missing\n{logs}");
+        for k in [
+            "write_syscalls",
+            "bytes_written",
+            "read_syscalls",
+            "bytes_read",
+        ] {
+            assert_eq!(a[k].as_u64(), Some(0), "{law}: {p} loop thread {k}: {a}");
+        }
+        assert_eq!(a["major_faults"].as_u64(), Some(0), "{law}: {p}: {a}");
+        if r["rt"][p]["mlock"] == true {
+            assert_eq!(a["minor_faults"].as_u64(), Some(0), "{law}: {p}: {a}");
+        }
+        // it did block once per cycle at least (the counters are live, not zeros by default)
+        assert!(
+            a["voluntary_switches"].as_u64().unwrap_or(0) >= CYCLES as u64 / 2,
+            "{law}: {p}: {a}"
         );
     }
     for f in ["plant.json", "controller.json"] {

@@ -1,0 +1,220 @@
+//! Every system call of both loop threads, traced by `strace`: one cycle of either process
+//! prints nothing, does no file I/O, maps no memory and never waits on or wakes a lock.
+//!
+//! Both processes run under `strace -f` (40 cycles at 50 ms, in their own domain), once per
+//! wake-up mode. Each loop thread renames itself `plant-rt` / `controller-rt` just before its
+//! first cycle and back just after its last (`runtime::activity`), and `strace` prints those
+//! `prctl(PR_SET_NAME, ...)` calls, so the trace marks exactly the loop. Every system call the
+//! loop thread made in between must be one of [`ALLOWED`]:
+//!
+//! - `clock_nanosleep`: the absolute-time sleep (plant's schedule, controller's hybrid wake-up);
+//! - `ppoll`: a blocking wait on an iceoryx2 event socket (with an hrtimer timeout);
+//! - `sendto`: an iceoryx2 event notification (a Unix datagram);
+//! - `recvfrom`: draining iceoryx2 event notifications.
+//!
+//! Anything else fails the test with the offending lines: `write`/`writev` (a print or a log),
+//! `openat`/`read` (file I/O), `mmap`/`munmap`/`brk` (allocation reaching the kernel), `futex`
+//! (waiting on, or waking a waiter of, a lock another thread holds: an uncontended lock makes
+//! no system call, so a `futex` here means the loop thread shared a lock with someone), or
+//! anything new. Signals delivered to the loop thread are reported too.
+//!
+//! Needs `strace` (Debian: `apt-get install strace`; `.ci/run` installs it).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use integration_tests::*;
+
+const CYCLES: u64 = 40;
+
+/// The system calls a loop thread may make (see the module docs for why each is there).
+const ALLOWED: [&str; 4] = ["clock_nanosleep", "ppoll", "sendto", "recvfrom"];
+
+/// What one loop thread did between its two renamings.
+#[derive(Debug, Default)]
+struct Window {
+    /// Threads that entered the window (must be exactly one).
+    threads: Vec<String>,
+    /// Whether the window was closed (the thread renamed itself back).
+    closed: bool,
+    /// System call name → count.
+    calls: BTreeMap<String, u64>,
+    /// Lines of calls outside [`ALLOWED`] and of signals (first 20).
+    offending: Vec<String>,
+}
+
+/// Parses an `strace -f -qq` output file (lines `TID  call(args) = ret`, with
+/// `<unfinished ...>` / `<... call resumed>` pairs, `--- SIG... ---` and `+++ ... +++`).
+fn window(trace: &Path, rt_name: &str) -> Window {
+    let text =
+        std::fs::read_to_string(trace).unwrap_or_else(|e| panic!("{}: {e}", trace.display()));
+    let start_marker = format!("prctl(PR_SET_NAME, \"{rt_name}\"");
+    let mut w = Window::default();
+    let mut inside: Option<String> = None;
+    for line in text.lines() {
+        let (tid, rest) = match line.split_once(char::is_whitespace) {
+            Some((t, r)) if t.chars().all(|c| c.is_ascii_digit()) => (t, r.trim_start()),
+            _ => continue,
+        };
+        if rest.starts_with(&start_marker) {
+            w.threads.push(tid.to_string());
+            inside = Some(tid.to_string());
+            continue;
+        }
+        if inside.as_deref() != Some(tid) {
+            continue;
+        }
+        if rest.starts_with("prctl(PR_SET_NAME,") {
+            w.closed = true;
+            inside = None;
+            continue;
+        }
+        if rest.starts_with("<...") {
+            continue; // the second half of a call already counted
+        }
+        if rest.starts_with("---") || rest.starts_with("+++") {
+            if w.offending.len() < 20 {
+                w.offending.push(line.to_string());
+            }
+            continue;
+        }
+        let name: String = rest
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect();
+        if !ALLOWED.contains(&name.as_str()) && w.offending.len() < 20 {
+            w.offending.push(line.to_string());
+        }
+        *w.calls.entry(name).or_default() += 1;
+    }
+    w
+}
+
+fn strace_available() -> bool {
+    Command::new("strace")
+        .arg("-V")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+fn run(law: &str, wake: &str) {
+    assert!(
+        strace_available(),
+        "this test needs strace on the PATH (Debian/Ubuntu: apt-get install strace; .ci/run installs it)"
+    );
+    let (domain, out) = scratch(&format!("strace-{wake}"));
+    std::fs::create_dir_all(&out).unwrap();
+    let ptrace = out.join("plant.strace");
+    let ctrace = out.join("controller.strace");
+    let wrap = |f: &Path| {
+        vec![
+            "strace".to_string(),
+            "-f".to_string(),
+            "-qq".to_string(),
+            "-o".to_string(),
+            f.to_str().unwrap().to_string(),
+        ]
+    };
+    let (pw, cw) = (wrap(&ptrace), wrap(&ctrace));
+    let pw: Vec<&str> = pw.iter().map(String::as_str).collect();
+    let cw: Vec<&str> = cw.iter().map(String::as_str).collect();
+    let cycles = CYCLES.to_string();
+    let common = ["--cycles", &cycles, "--period-ms", "50"];
+    let (p, c) = spawn_pair_wrapped(
+        &pw,
+        &cw,
+        &domain,
+        &out,
+        &common,
+        &["--torque-deadline-ms", "45"],
+        &["--law", law, "--wake", wake],
+    );
+    let (po, co) = wait_pair(p, c);
+    let logs = logs(&po, &co);
+    assert!(
+        po.status.success() && co.status.success(),
+        "{law}/{wake}: a process failed under strace\n{logs}"
+    );
+
+    for (process, trace, rt_name) in [
+        ("plant", &ptrace, "plant-rt"),
+        ("controller", &ctrace, "controller-rt"),
+    ] {
+        let w = window(trace, rt_name);
+        let what = format!("{law}/{wake}: {process} loop thread");
+        assert_eq!(
+            w.threads.len(),
+            1,
+            "{what}: expected one thread renamed {rt_name:?} in {}, found {:?}\n{logs}",
+            trace.display(),
+            w.threads
+        );
+        assert!(w.closed, "{what}: the loop never ended in the trace");
+        assert!(
+            w.offending.is_empty(),
+            "{what} made system calls outside {ALLOWED:?} (or got signals):\n{}\nall calls: {:?}",
+            w.offending.join("\n"),
+            w.calls
+        );
+        if process == "plant" {
+            // the window covers the whole loop: one absolute sleep per cycle at least
+            let sleeps = w.calls.get("clock_nanosleep").copied().unwrap_or(0);
+            assert!(
+                sleeps >= CYCLES,
+                "{what}: {sleeps} clock_nanosleep calls for {CYCLES} cycles: {:?}",
+                w.calls
+            );
+        }
+        eprintln!("{what}: {:?}", w.calls);
+    }
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(
+        left.is_empty(),
+        "{law}/{wake}: iceoryx2 files left: {left:?}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn loop_threads_make_only_sleep_and_event_syscalls_hybrid_ppid() {
+    run("ppid", "hybrid");
+}
+
+#[test]
+fn loop_threads_make_only_sleep_and_event_syscalls_event_cgpc() {
+    run("cgpc", "event");
+}
+
+#[test]
+fn loop_threads_make_only_sleep_and_event_syscalls_spin_gpc_online() {
+    run("gpc-online", "spin");
+}
+
+#[test]
+fn the_parser_flags_a_write_inside_the_window() {
+    // the parser itself must be able to fail: a synthetic trace with a write in the window
+    let dir = std::env::temp_dir().join(format!("strace-parse-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("t.strace");
+    std::fs::write(
+        &f,
+        "10  openat(AT_FDCWD, \"x\", O_RDONLY) = 3\n\
+         10  prctl(PR_SET_NAME, \"plant-rt\") = 0\n\
+         11  write(2, \"other thread\", 12) = 12\n\
+         10  clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, {tv_sec=1, tv_nsec=0},  <unfinished ...>\n\
+         10  <... clock_nanosleep resumed>NULL) = 0\n\
+         10  write(2, \"oops\", 4) = 4\n\
+         10  prctl(PR_SET_NAME, \"plant-proc\") = 0\n\
+         10  write(1, \"after\", 5) = 5\n",
+    )
+    .unwrap();
+    let w = window(&f, "plant-rt");
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(w.threads, ["10"]);
+    assert!(w.closed);
+    assert_eq!(w.calls.get("clock_nanosleep"), Some(&1));
+    assert_eq!(w.calls.get("write"), Some(&1));
+    assert_eq!(w.offending.len(), 1, "{:?}", w.offending);
+    assert!(w.offending[0].contains("oops"));
+}
