@@ -22,7 +22,7 @@ plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --t
 plant_bool_flags=" --no-probe "
 both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
 both_bool_flags=" --no-mlock "
-ctrl_bool_flags=" --allow-unstable-observer "
+ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal "
 
 usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }

@@ -170,6 +170,18 @@ pub trait ControlLaw: Send + std::fmt::Debug {
     fn reset(&mut self);
     /// Which law this is.
     fn kind(&self) -> LawKind;
+    /// Runs the whole computation of [`ControlLaw::step`] for `m` and then puts the law's
+    /// state back exactly as it was: the next `step` returns bit for bit what it would have
+    /// returned without this call. Its only purpose is to bring the law's code, gains and
+    /// state into the caches and TLB shortly before a real sample is due (the controller
+    /// process does it on the plant's rehearsal, see `FLAG_REHEARSAL`). Allocation-free.
+    ///
+    /// The default does nothing, so a law that does not implement it is simply not warmed.
+    /// Implement it by saving the fields `step` carries from one sample to the next, calling
+    /// `step`, and restoring them.
+    fn rehearse(&mut self, m: &Measurement) {
+        let _ = m;
+    }
 }
 
 /// Builds `kind` from `design` (all gains precomputed here, off the real-time path).
@@ -268,6 +280,18 @@ impl Observer {
         self.xhat_prev = Vector2::zeros();
     }
 
+    /// The observer's state (x̂(k), x̂(k−1)), for [`ControlLaw::rehearse`].
+    #[inline]
+    pub fn save(&self) -> [Vector2<f64>; 2] {
+        [self.xhat, self.xhat_prev]
+    }
+
+    /// Restores a state taken by [`Observer::save`].
+    #[inline]
+    pub fn restore(&mut self, s: [Vector2<f64>; 2]) {
+        [self.xhat, self.xhat_prev] = s;
+    }
+
     /// The current estimate x̂(k).
     pub fn estimate(&self) -> [f64; 2] {
         [self.xhat[0], self.xhat[1]]
@@ -301,6 +325,11 @@ impl ControlLaw for Ppid {
     }
     fn kind(&self) -> LawKind {
         LawKind::Ppid
+    }
+    fn rehearse(&mut self, m: &Measurement) {
+        let saved = (self.e1, self.e2, self.u);
+        std::hint::black_box(self.step(m));
+        (self.e1, self.e2, self.u) = saved;
     }
 }
 
@@ -340,6 +369,11 @@ impl ControlLaw for PpidEq {
     }
     fn kind(&self) -> LawKind {
         LawKind::PpidEq
+    }
+    fn rehearse(&mut self, m: &Measurement) {
+        let saved = (self.y1, self.y2, self.du1, self.u, self.started);
+        std::hint::black_box(self.step(m));
+        (self.y1, self.y2, self.du1, self.u, self.started) = saved;
     }
 }
 
@@ -414,6 +448,11 @@ impl ControlLaw for PpidBank {
     fn kind(&self) -> LawKind {
         LawKind::PpidBank
     }
+    fn rehearse(&mut self, m: &Measurement) {
+        let saved = (self.e1, self.e2, self.x_prev, self.u);
+        std::hint::black_box(self.step(m));
+        (self.e1, self.e2, self.x_prev, self.u) = saved;
+    }
 }
 
 #[derive(Debug)]
@@ -444,6 +483,13 @@ impl ControlLaw for Gpc {
     fn kind(&self) -> LawKind {
         LawKind::Gpc
     }
+    fn rehearse(&mut self, m: &Measurement) {
+        // the other fields are scratch, fully rewritten by every step
+        let saved = (self.obs.save(), self.u);
+        std::hint::black_box(self.step(m));
+        self.obs.restore(saved.0);
+        self.u = saved.1;
+    }
 }
 
 #[derive(Debug)]
@@ -473,6 +519,11 @@ impl ControlLaw for GpcState {
     }
     fn kind(&self) -> LawKind {
         LawKind::GpcState
+    }
+    fn rehearse(&mut self, m: &Measurement) {
+        let saved = (self.x_prev, self.u);
+        std::hint::black_box(self.step(m));
+        (self.x_prev, self.u) = saved;
     }
 }
 
@@ -535,6 +586,13 @@ impl ControlLaw for GpcOnline {
     }
     fn kind(&self) -> LawKind {
         LawKind::GpcOnline
+    }
+    fn rehearse(&mut self, m: &Measurement) {
+        // the other fields are scratch, fully rewritten by every step
+        let saved = (self.obs.save(), self.u);
+        std::hint::black_box(self.step(m));
+        self.obs.restore(saved.0);
+        self.u = saved.1;
     }
 }
 
@@ -616,5 +674,12 @@ impl ControlLaw for Cgpc {
     }
     fn kind(&self) -> LawKind {
         LawKind::Cgpc
+    }
+    fn rehearse(&mut self, m: &Measurement) {
+        // the other fields are scratch, fully rewritten by every step
+        let saved = (self.obs.save(), self.u);
+        std::hint::black_box(self.step(m));
+        self.obs.restore(saved.0);
+        self.u = saved.1;
     }
 }

@@ -225,6 +225,21 @@ pub fn law_step(
     (r, law.step(&Measurement { r, y, x }))
 }
 
+/// A rehearsal of [`law_step`] for the same inputs ([`ControlLaw::rehearse`]): the same
+/// computation, and the law's state is left exactly as it was.
+#[inline]
+pub fn law_rehearse(
+    law: &mut dyn ControlLaw,
+    scenario: &Scenario,
+    k: u64,
+    ts: f64,
+    x: [f64; 2],
+    y: f64,
+) {
+    let r = scenario.reference(k, ts);
+    law.rehearse(&Measurement { r, y, x });
+}
+
 /// Runs the closed loop offline for `cycles` steps from x(0) = `x0` (spec S7).
 pub fn simulate(
     plant: PlantParams,

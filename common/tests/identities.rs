@@ -188,3 +188,51 @@ fn ppid_bank_collapsed_form_equals_the_literal_double_sum() {
     }
     let _unused: Matrix3<f64> = d.gamma0;
 }
+
+#[test]
+fn rehearsing_between_steps_changes_no_output_bit_of_any_law() {
+    // every law, both models, with the cgpc QP active: a run with a rehearsal (on a different
+    // measurement) before every step equals the plain run bit for bit
+    let cfg = LawConfig {
+        limits: Limits::new(-1.0, 1.0, -0.05, 0.05).unwrap(),
+        qp: QpSettings::DEFAULT,
+    };
+    let scenario = Scenario::Square {
+        amplitude: 0.5,
+        period_s: 2.0,
+    };
+    for model in [ModelKind::Inverted, ModelKind::Hanging] {
+        let d = design(model, 10, 3, 0.9);
+        let plant = d.params.plant;
+        for kind in LawKind::ALL {
+            let mut plain = laws::build(kind, &d, &cfg).unwrap();
+            let mut warmed = laws::build(kind, &d, &cfg).unwrap();
+            let mut p = Plant::new(plant, PlantKind::Linear, [0.1, 0.0]);
+            let mut sweeps = 0;
+            for k in 0..400u64 {
+                let (x, y) = (p.state(), p.output());
+                // a rehearsal with other inputs than the real sample
+                warmed.rehearse(&Measurement {
+                    r: 0.3,
+                    y: y + 0.2,
+                    x: [x[0] - 0.1, x[1] + 1.0],
+                });
+                common::sim::law_rehearse(warmed.as_mut(), &scenario, k, plant.ts, x, y);
+                let (_, a) = common::sim::law_step(plain.as_mut(), &scenario, k, plant.ts, x, y);
+                let (_, b) = common::sim::law_step(warmed.as_mut(), &scenario, k, plant.ts, x, y);
+                assert!(
+                    a.u.to_bits() == b.u.to_bits() && a.du.to_bits() == b.du.to_bits() && a == b,
+                    "{model:?} {kind}: step {k} differs after a rehearsal: {a:?} vs {b:?}"
+                );
+                sweeps += a.qp_sweeps;
+                p.advance(a.u.clamp(-50.0, 50.0));
+                if !p.state().iter().all(|v| v.is_finite() && v.abs() < 10.0) {
+                    p = Plant::new(plant, PlantKind::Linear, [0.1, 0.0]);
+                }
+            }
+            if kind == LawKind::Cgpc {
+                assert!(sweeps > 0, "{model:?}: the QP never ran");
+            }
+        }
+    }
+}

@@ -1,5 +1,5 @@
-//! Proof that `step` allocates nothing: a counting global allocator around 10 000 steps of every
-//! law, after construction and one warm-up step.
+//! Proof that `step` and `rehearse` allocate nothing: a counting global allocator around
+//! 10 000 rehearsed steps of every law, after construction and one warm-up step.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -52,6 +52,9 @@ fn ten_thousand_steps_of_every_law_allocate_nothing() {
         let mut p = Plant::new(plant, PlantKind::Nonlinear, [0.1, 0.0]);
         let mut sweeps = 0u64;
         let step = |k: u64, law: &mut dyn ControlLaw, p: &mut Plant| {
+            // a rehearsal of the step first, as the controller process does on the plant's
+            // rehearsal sample
+            common::sim::law_rehearse(law, &scenario, k, plant.ts, p.state(), p.output());
             let (_, a) = common::sim::law_step(law, &scenario, k, plant.ts, p.state(), p.output());
             // keep the simulated plant bounded: this test is about allocation, not tracking
             p.advance(a.u.clamp(-50.0, 50.0));

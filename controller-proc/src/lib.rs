@@ -97,6 +97,10 @@ pub struct ControllerConfig {
     pub spin_limit_ns: u64,
     /// Values kept for the interval logs.
     pub capacity: usize,
+    /// Rehearse the law on the plant's rehearsal samples ([`ControlLaw::rehearse`]): the same
+    /// computation as the coming step, state untouched, to warm caches and TLB. Skipped when
+    /// the previous step took more than a quarter of the time left until the next sample.
+    pub law_rehearsal: bool,
 }
 
 /// Counters of a run.
@@ -114,6 +118,11 @@ pub struct ControllerCounters {
     pub qp_limit_hits: u64,
     /// Rehearsals answered.
     pub rehearsals: u64,
+    /// Rehearsals on which the law was rehearsed.
+    pub law_rehearsals: u64,
+    /// Rehearsals on which the law was not rehearsed because its previous step took more
+    /// than a quarter of the time left until the next sample.
+    pub law_rehearsals_skipped: u64,
 }
 
 /// How waiting for a sample ended.
@@ -149,6 +158,7 @@ pub struct ControllerLoop {
     ts: f64,
     last_seq: Option<u64>,
     last_publish_ns: Option<u64>,
+    last_compute_ns: Option<u64>,
     peer_seen: bool,
 }
 
@@ -184,6 +194,7 @@ impl ControllerLoop {
             ts,
             last_seq: None,
             last_publish_ns: None,
+            last_compute_ns: None,
             peer_seen: false,
         })
     }
@@ -229,9 +240,6 @@ impl ControllerLoop {
             self.counters.lost_samples += s.seq.saturating_sub(expected);
             self.last_seq = Some(s.seq);
             self.last_publish_ns = Some(s.publish_ns);
-            self.hists
-                .state_latency
-                .record(recv.saturating_sub(s.publish_ns));
 
             let t0 = now_ns();
             let (r, a) = law_step(
@@ -258,6 +266,11 @@ impl ControllerLoop {
                 _reserved: 0,
             };
             self.ports.publish_torque(&torque)?;
+            // bookkeeping after the torque is out: it is not on the round trip
+            self.hists
+                .state_latency
+                .record(recv.saturating_sub(s.publish_ns));
+            self.last_compute_ns = Some(compute);
             // loan the next torque sample now, while idle
             self.ports.prepare_publish()?;
             self.hists.compute.record(compute);
@@ -278,7 +291,10 @@ impl ControllerLoop {
         }
     }
 
-    /// Answers a rehearsal at once, without touching the law (see `FLAG_REHEARSAL`).
+    /// Answers a rehearsal at once (see `FLAG_REHEARSAL`), then rehearses the law on it
+    /// ([`ControlLaw::rehearse`]: state untouched) when [`ControllerConfig::law_rehearsal`] is on
+    /// and the previous step took at most a quarter of the time left until the next sample
+    /// (so that a slow law, e.g. a large constrained QP, never delays the real sample).
     fn echo_rehearsal(&mut self, s: &StateSample) -> Result<()> {
         let t = TorqueSample {
             seq: s.seq,
@@ -296,6 +312,28 @@ impl ControllerLoop {
         self.ports.publish_torque(&t)?;
         self.ports.prepare_publish()?;
         self.counters.rehearsals += 1;
+        if self.cfg.law_rehearsal {
+            let fits = match (self.last_publish_ns, self.last_compute_ns) {
+                (Some(last), Some(c)) => {
+                    let due = last.saturating_add(self.cfg.period_ns);
+                    now_ns().saturating_add(c.saturating_mul(4)) <= due
+                }
+                _ => false,
+            };
+            if fits {
+                common::sim::law_rehearse(
+                    self.law.as_mut(),
+                    &self.cfg.scenario,
+                    s.seq,
+                    self.ts,
+                    [s.theta, s.theta_dot],
+                    s.y,
+                );
+                self.counters.law_rehearsals += 1;
+            } else {
+                self.counters.law_rehearsals_skipped += 1;
+            }
+        }
         Ok(())
     }
 

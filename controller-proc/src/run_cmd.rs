@@ -35,6 +35,13 @@ pub struct RunCmd {
     /// hybrid: poll at most this many µs past the due time before blocking.
     #[arg(long, default_value_t = 2000.0)]
     spin_limit_us: f64,
+    /// Do not rehearse the law on the plant's rehearsal samples. By default the controller
+    /// runs the coming step's computation once on the rehearsal (about --rehearsal-us before
+    /// the sample; the law's state is left untouched), so the real step finds its code and
+    /// data in the caches; it skips that when the previous step took more than a quarter of
+    /// the time left until the next sample. With this flag, compute_ns is the cold cost.
+    #[arg(long)]
+    no_law_rehearsal: bool,
     /// Directory for the results (created if needed); give the plant the same one.
     #[arg(long, default_value = "runs/last")]
     out: PathBuf,
@@ -94,6 +101,7 @@ impl RunCmd {
             hybrid_margin_ns: margin,
             spin_limit_ns: spin,
             capacity,
+            law_rehearsal: !self.no_law_rehearsal,
         };
 
         let mut facts = runtime::report::rt_startup("controller", &self.rt.request());
@@ -157,6 +165,8 @@ impl RunCmd {
                 ("hybrid_fallbacks", c.hybrid_fallbacks),
                 ("qp_limit_hits", c.qp_limit_hits),
                 ("rehearsals", c.rehearsals),
+                ("law_rehearsals", c.law_rehearsals),
+                ("law_rehearsals_skipped", c.law_rehearsals_skipped),
             ],
             &[&lp.hists.state_latency, &lp.hists.compute],
             time,
@@ -170,6 +180,7 @@ impl RunCmd {
                 "wake_mode": self.wake.name(),
                 "hybrid_margin_ns": margin,
                 "spin_limit_ns": spin,
+                "law_rehearsal": !self.no_law_rehearsal,
                 "design": d.report(),
                 "limits": cfg.limits,
                 "qp": { "sweeps": qp_sweeps, "limit_hits": c.qp_limit_hits, "max_iter": cfg.qp.max_iter, "tol": cfg.qp.tol },

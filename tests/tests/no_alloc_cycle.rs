@@ -52,6 +52,7 @@ fn run(law: LawKind, wake: WakeMode) {
             hybrid_margin_ns: 200_000,
             spin_limit_ns: 1_000_000,
             capacity: CYCLES as usize,
+            law_rehearsal: true,
         };
         let mut lp = ControllerLoop::new(lc, ports, law).unwrap();
         ready.store(true, Ordering::Release);
@@ -114,6 +115,11 @@ fn run(law: LawKind, wake: WakeMode) {
     assert_eq!(
         cc.cycles, CYCLES,
         "{law}: the controller answered every sample"
+    );
+    // the law was rehearsed inside the measured cycles (so ControlLaw::rehearse is covered)
+    assert!(
+        cc.law_rehearsals > 0 && cc.law_rehearsals + cc.law_rehearsals_skipped == cc.rehearsals,
+        "{law}: law rehearsals {cc:?}"
     );
     assert_eq!(
         plant_sys, 0,
