@@ -552,6 +552,11 @@ impl Comparison {
                 "controller_cpu_percent": rep["cpu_percent"]["controller"],
                 "metrics": rep["metrics"],
                 "x0": rep["processes"]["plant"]["info"]["x0"],
+                "law_rehearsal": rep["processes"]["controller"]["info"]["law_rehearsal"],
+                "law_rehearsals": rep["processes"]["controller"]["counters"]["law_rehearsals"],
+                "law_rehearsals_skipped":
+                    rep["processes"]["controller"]["counters"]["law_rehearsals_skipped"],
+                "rt_thread": rep["rt_thread"],
             });
             if r.run.law == LawKind::Cgpc {
                 o["qp"] = json!({
@@ -577,6 +582,7 @@ impl Comparison {
             "plant": f.report["plant"],
             "period_ns": f.period_ns,
             "wake_mode": f.report["wake_mode"],
+            "law_rehearsal": f.report["processes"]["controller"]["info"]["law_rehearsal"],
             "rt": f.report["rt"],
             "machine": f.report["machine"],
             "timer_overhead": {
@@ -625,6 +631,22 @@ impl Comparison {
         for w in &self.warnings {
             let _ = writeln!(s, "> warning: {w}\n");
         }
+        let _ = writeln!(
+            s,
+            "{}\n",
+            match f.report["processes"]["controller"]["info"]["law_rehearsal"].as_bool() {
+                Some(true) => {
+                    "Law rehearsal on: the controller ran each step's computation once on the \
+                     plant's rehearsal sample shortly before the real sample (the law's state left \
+                     untouched), so compute is the cost of a step with warm caches."
+                }
+                Some(false) => {
+                    "Law rehearsal off (`--no-law-rehearsal`): each step runs after the controller \
+                     idled for a period, so compute is the cold-cache cost."
+                }
+                None => "Law rehearsal: not recorded (runs older than the option).",
+            }
+        );
         let ppid = self.ppid();
         let _ = writeln!(
             s,
