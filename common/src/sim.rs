@@ -211,7 +211,19 @@ impl Metrics {
     }
 }
 
-/// One step of the law at time k, as both the simulator and the controller process do it.
+/// The measurement a law sees at time k: the scenario's reference r(k) (at t = k·Ts), the
+/// output y and the state x.
+#[inline]
+pub fn measurement(scenario: &Scenario, k: u64, ts: f64, x: [f64; 2], y: f64) -> Measurement {
+    Measurement {
+        r: scenario.reference(k, ts),
+        y,
+        x,
+    }
+}
+
+/// One step of the law at time k, as both the simulator and the controller process do it;
+/// returns r(k) and the actuation.
 #[inline]
 pub fn law_step(
     law: &mut dyn ControlLaw,
@@ -221,8 +233,8 @@ pub fn law_step(
     x: [f64; 2],
     y: f64,
 ) -> (f64, Actuation) {
-    let r = scenario.reference(k, ts);
-    (r, law.step(&Measurement { r, y, x }))
+    let m = measurement(scenario, k, ts, x, y);
+    (m.r, law.step(&m))
 }
 
 /// A rehearsal of [`law_step`] for the same inputs ([`ControlLaw::rehearse`]): the same
@@ -236,8 +248,7 @@ pub fn law_rehearse(
     x: [f64; 2],
     y: f64,
 ) {
-    let r = scenario.reference(k, ts);
-    law.rehearse(&Measurement { r, y, x });
+    law.rehearse(&measurement(scenario, k, ts, x, y));
 }
 
 /// Runs the closed loop offline for `cycles` steps from x(0) = `x0` (spec S7).

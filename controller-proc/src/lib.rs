@@ -21,7 +21,6 @@
 use std::time::Duration;
 
 use anyhow::Result;
-use common::sim::law_step;
 use common::wire::{FLAG_QP_LIMIT_HIT, StateSample, TorqueSample, WIRE_VERSION};
 use common::{ControlLaw, ModelKind, Scenario};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
@@ -241,16 +240,11 @@ impl ControllerLoop {
             self.last_seq = Some(s.seq);
             self.last_publish_ns = Some(s.publish_ns);
 
+            let m = self.measurement(&s);
             let t0 = now_ns();
-            let (r, a) = law_step(
-                self.law.as_mut(),
-                &self.cfg.scenario,
-                s.seq,
-                self.ts,
-                [s.theta, s.theta_dot],
-                s.y,
-            );
+            let a = self.law.step(&m);
             let t1 = now_ns();
+            let r = m.r;
             let compute = t1.saturating_sub(t0);
             let torque = TorqueSample {
                 seq: s.seq,
@@ -321,20 +315,27 @@ impl ControllerLoop {
                 _ => false,
             };
             if fits {
-                common::sim::law_rehearse(
-                    self.law.as_mut(),
-                    &self.cfg.scenario,
-                    s.seq,
-                    self.ts,
-                    [s.theta, s.theta_dot],
-                    s.y,
-                );
+                let m = self.measurement(s);
+                self.law.rehearse(&m);
                 self.counters.law_rehearsals += 1;
             } else {
                 self.counters.law_rehearsals_skipped += 1;
             }
         }
         Ok(())
+    }
+
+    /// What the law sees for state sample `s` (the reference at the sample's time, as the
+    /// offline simulator computes it).
+    #[inline]
+    fn measurement(&self, s: &StateSample) -> common::Measurement {
+        common::sim::measurement(
+            &self.cfg.scenario,
+            s.seq,
+            self.ts,
+            [s.theta, s.theta_dot],
+            s.y,
+        )
     }
 
     fn check_plant(&self, s: &StateSample) -> Result<(), ControllerError> {
