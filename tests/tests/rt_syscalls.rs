@@ -98,7 +98,14 @@ fn strace_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// One traced pair at a time: the `spin` controller holds CPU 1 at SCHED_FIFO, which would
+/// starve another pair's controller pinned there.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn run(law: &str, wake: &str) {
+    let _one = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     assert!(
         strace_available(),
         "this test needs strace on the PATH (Debian/Ubuntu: apt-get install strace; .ci/run installs it)"
