@@ -18,6 +18,8 @@
 //! A sample from a plant with another model, w0 or period than this controller's design is a
 //! configuration error: the loop stops with [`ControllerError::Mismatch`].
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::Result;
@@ -159,6 +161,7 @@ pub struct ControllerLoop {
     last_publish_ns: Option<u64>,
     last_compute_ns: Option<u64>,
     peer_seen: bool,
+    plant_dead: Option<Arc<AtomicBool>>,
 }
 
 impl ControllerLoop {
@@ -195,6 +198,7 @@ impl ControllerLoop {
             last_publish_ns: None,
             last_compute_ns: None,
             peer_seen: false,
+            plant_dead: None,
         })
     }
 
@@ -421,8 +425,25 @@ impl ControllerLoop {
         }
     }
 
-    /// True once the plant, after having been connected, has disconnected.
+    /// Stops the loop when `flag` becomes true: the flag of a [`runtime::transport::PeerWatch`]
+    /// that looks for the plant's dead node (a plant killed or crashed leaves its ports
+    /// registered, so `peer_connected` alone cannot tell).
+    pub fn watch_plant(&mut self, flag: Arc<AtomicBool>) {
+        self.plant_dead = Some(flag);
+    }
+
+    /// True once the plant's process was found dead ([`ControllerLoop::watch_plant`]).
+    pub fn plant_died(&self) -> bool {
+        self.plant_dead
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+    }
+
+    /// True once the plant, after having been connected, has disconnected or died.
     fn plant_gone(&mut self) -> bool {
+        if self.plant_died() {
+            return true;
+        }
         let connected = self.ports.peer_connected();
         if connected {
             self.peer_seen = true;

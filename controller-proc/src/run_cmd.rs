@@ -1,6 +1,7 @@
 //! `controller-proc run`: the controller process against a running `plant-proc`.
 
 use std::path::PathBuf;
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -132,9 +133,17 @@ impl RunCmd {
         )?;
         let mut time = LoopTime::default();
         let mut loop_error = None;
+        let mut watch = None;
         if !interrupted {
             lp.peer_seen();
             lp.ports().warm_up()?;
+            let w = runtime::transport::PeerWatch::start(
+                &self.rt.domain,
+                "plant",
+                Duration::from_millis(500),
+            )?;
+            lp.watch_plant(w.flag());
+            watch = Some(w);
             runtime::rtalloc::enable_pool_for_this_thread();
             time = LoopTime::start("controller");
             match lp.run() {
@@ -144,6 +153,12 @@ impl RunCmd {
             time.stop();
             runtime::rtalloc::disable_pool_for_this_thread();
             lp.close();
+        }
+
+        let plant_died = watch.take().is_some_and(|w| w.peer_died());
+        if plant_died {
+            // what the dead plant left in the domain
+            let _ = lp.ports().cleanup_dead_nodes();
         }
 
         // results, off the real-time path (also after a fatal loop error: nothing is lost)
@@ -185,6 +200,7 @@ impl RunCmd {
                 "limits": cfg.limits,
                 "qp": { "sweeps": qp_sweeps, "limit_hits": c.qp_limit_hits, "max_iter": cfg.qp.max_iter, "tol": cfg.qp.tol },
                 "error": loop_error.as_ref().map(|e| format!("{e:#}")),
+                "plant_died": plant_died,
             }),
         );
         write_json(&out.join("controller.json"), &report)?;
@@ -198,6 +214,13 @@ impl RunCmd {
         );
         if let Some(e) = loop_error {
             return Err(e);
+        }
+        if plant_died {
+            anyhow::bail!(
+                "the plant process died after {} samples (its iceoryx2 node is dead: killed or crashed); its resources were cleaned up and the results are in {}",
+                c.cycles,
+                out.display()
+            );
         }
         Ok(())
     }

@@ -197,7 +197,15 @@ pub fn run(cli: Cli) -> Result<()> {
     let done = Arc::new(AtomicBool::new(false));
     let mut probe = None;
     let mut time = LoopTime::default();
+    let mut watch = None;
     if !interrupted {
+        // a killed controller leaves its ports registered: watch for its dead node (the plant
+        // keeps running on the safe torque, as a real plant would; the report says why)
+        watch = Some(runtime::transport::PeerWatch::start(
+            &cli.rt.domain,
+            "controller",
+            std::time::Duration::from_millis(500),
+        )?);
         let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
         lp.ports().warm_up()?;
         lp.start_at(t0)?;
@@ -226,6 +234,10 @@ pub fn run(cli: Cli) -> Result<()> {
         lp.close();
     }
     done.store(true, Ordering::Relaxed);
+    let controller_died = watch.take().is_some_and(|w| w.peer_died());
+    if controller_died {
+        let _ = lp.ports().cleanup_dead_nodes();
+    }
     let probe = probe.and_then(Probe::finish);
 
     // results, off the real-time path
@@ -268,9 +280,15 @@ pub fn run(cli: Cli) -> Result<()> {
             "x0": cfg.x0,
             "metrics": metrics,
             "probe_rt": probe.as_ref().map(|(_, g)| g),
+            "controller_died": controller_died,
         }),
     );
     write_json(&out.join("plant.json"), &report)?;
+    if controller_died {
+        eprintln!(
+            "plant-proc: warning: the controller process died during the run (its iceoryx2 node is dead: killed or crashed); every cycle after that applied the safe torque and counts as a deadline miss"
+        );
+    }
     eprintln!(
         "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns{}; results in {}",
         c.cycles,

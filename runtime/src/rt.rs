@@ -192,6 +192,19 @@ fn set_fifo(prio: u8) -> Result<(), String> {
     }
 }
 
+/// Puts the calling thread back under `SCHED_OTHER` (for helper threads that inherited
+/// SCHED_FIFO from the thread that spawned them but must never compete with the loop).
+pub fn make_this_thread_normal() -> Result<(), String> {
+    thread_priority::set_thread_priority_and_policy(
+        thread_priority::thread_native_id(),
+        ThreadPriority::Crossplatform(
+            ThreadPriorityValue::try_from(0u8).map_err(|e| e.to_string())?,
+        ),
+        ThreadSchedulePolicy::Normal(thread_priority::NormalThreadSchedulePolicy::Other),
+    )
+    .map_err(|e| format!("SCHED_OTHER refused: {e}"))
+}
+
 fn current_policy() -> String {
     // SAFETY: pid 0 = calling thread.
     let p = unsafe { libc::sched_getscheduler(0) };

@@ -499,6 +499,97 @@ fn remove_domain_segment_if_unused(config: &Config) -> bool {
     }
 }
 
+/// Nodes of `domain` named `name` whose process died without cleaning up (e.g. SIGKILL): their
+/// iceoryx2 node is in state `Dead`. Lists the domain's nodes (file I/O): call it off the
+/// real-time path, e.g. from a [`PeerWatch`].
+pub fn dead_nodes_named(domain: &str, name: &str) -> Result<usize> {
+    let config = domain_config(domain)?;
+    let mut dead = 0usize;
+    Node::<ipc::Service>::list(&config, |state| {
+        if let NodeState::Dead(view) = &state
+            && iceoryx2::node::NodeView::details(view)
+                .as_ref()
+                .is_some_and(|d| d.name().as_str() == name)
+        {
+            dead += 1;
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("{e:?}"))
+    .with_context(|| format!("domain {domain}: listing nodes"))?;
+    Ok(dead)
+}
+
+/// A watchdog thread (not real-time) that notices when the peer process has died without
+/// leaving the domain (SIGKILL, a crash): every `interval` it looks for a dead node of the
+/// peer's name ([`dead_nodes_named`]) and then raises a flag the real-time loop reads with one
+/// relaxed atomic load. A peer that leaves cleanly removes its ports instead, which the loop
+/// sees directly (`peer_connected`).
+///
+/// The thread runs `SCHED_OTHER` (it lowers itself if it inherited SCHED_FIFO), blocks
+/// SIGINT/SIGTERM (they stay with the loop thread), allocates and does file I/O freely, and
+/// shares no lock with the loop.
+#[derive(Debug)]
+pub struct PeerWatch {
+    dead: std::sync::Arc<AtomicBool>,
+    stop: std::sync::Arc<AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl PeerWatch {
+    /// Starts watching for a dead node named `peer` (`"plant"` or `"controller"`) in `domain`.
+    pub fn start(domain: &str, peer: &'static str, interval: Duration) -> Result<Self> {
+        let dead = std::sync::Arc::new(AtomicBool::new(false));
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let (d, st, dom) = (dead.clone(), stop.clone(), domain.to_string());
+        let handle = std::thread::Builder::new()
+            .name("peer-watch".into())
+            .spawn(move || {
+                let _ = crate::rt::block_termination_signals();
+                let _ = crate::rt::make_this_thread_normal();
+                let step = Duration::from_millis(20).min(interval);
+                let mut waited = Duration::ZERO;
+                while !st.load(Ordering::Relaxed) {
+                    std::thread::sleep(step);
+                    waited += step;
+                    if waited < interval {
+                        continue;
+                    }
+                    waited = Duration::ZERO;
+                    if dead_nodes_named(&dom, peer).is_ok_and(|n| n > 0) {
+                        d.store(true, Ordering::Relaxed);
+                        return;
+                    }
+                }
+            })
+            .context("spawning the peer-watch thread")?;
+        Ok(Self {
+            dead,
+            stop,
+            handle: Some(handle),
+        })
+    }
+
+    /// The flag the loop reads: true once the peer's node was found dead (latched).
+    pub fn flag(&self) -> std::sync::Arc<AtomicBool> {
+        self.dead.clone()
+    }
+
+    /// Whether the peer was found dead.
+    pub fn peer_died(&self) -> bool {
+        self.dead.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for PeerWatch {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
 /// Removes what dead processes of `domain` left behind (e.g. after a SIGKILL) without opening
 /// any service: creates a temporary node, cleans up dead nodes, drops the node, and removes
 /// the domain's node-counter segment if no node is left. Afterwards [`leftover_files`] is

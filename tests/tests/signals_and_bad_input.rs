@@ -1,5 +1,6 @@
 //! Stopping and refusing: SIGTERM mid-run and before the loop stops cleanly with the results
-//! written and no iceoryx2 file left; bad input gets a one-line error naming the value and exit
+//! written and no iceoryx2 file left; a killed plant ends the controller with an error, its
+//! results and the dead plant's resources cleaned; bad input gets a one-line error naming the value and exit
 //! status 2 before any shared memory is touched.
 
 use std::process::Command;
@@ -54,6 +55,45 @@ fn sigterm_mid_run_stops_both_with_results_written() {
     assert!(out.join("round_trip_ns.hgrm").exists() && out.join("compute_ns.hlog").exists());
     let left = runtime::transport::leftover_files(&domain);
     assert!(left.is_empty(), "files left: {left:?}");
+}
+
+#[test]
+fn a_killed_plant_ends_the_controller_with_an_error_and_its_results() {
+    // SIGKILL leaves the plant's ports registered: only its dead node tells (PeerWatch)
+    let (domain, out) = scratch("sigkill");
+    let (mut p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "0", "--period-ms", "20"],
+        &[],
+        &["--law", "ppid"],
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    p.kill().expect("SIGKILL the plant");
+    let killed = Instant::now();
+    let _ = p.wait();
+    let co = c.wait_with_output().expect("controller output");
+    let waited = killed.elapsed();
+    let err = String::from_utf8_lossy(&co.stderr);
+    assert_eq!(co.status.code(), Some(1), "controller status\n{err}");
+    assert!(
+        err.contains("the plant process died after"),
+        "the controller names the cause\n{err}"
+    );
+    // the watchdog looks every 500 ms; allow for a noisy machine
+    assert!(waited < Duration::from_secs(5), "took {waited:?}\n{err}");
+    let ctrl = read_json(&out.join("controller.json"));
+    assert_eq!(ctrl["info"]["plant_died"], true, "{err}");
+    assert!(
+        ctrl["counters"]["cycles"].as_u64().unwrap() >= 20,
+        "samples answered before the kill\n{err}"
+    );
+    assert!(out.join("compute_ns.hgrm").exists());
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(
+        left.is_empty(),
+        "the dead plant's files were not cleaned: {left:?}"
+    );
 }
 
 #[test]
