@@ -547,15 +547,12 @@ impl PeerWatch {
             .spawn(move || {
                 let _ = crate::rt::block_termination_signals();
                 let _ = crate::rt::make_this_thread_normal();
-                let step = Duration::from_millis(20).min(interval);
-                let mut waited = Duration::ZERO;
-                while !st.load(Ordering::Relaxed) {
-                    std::thread::sleep(step);
-                    waited += step;
-                    if waited < interval {
-                        continue;
+                // one wake-up per interval (Drop unparks it to stop at once)
+                loop {
+                    std::thread::park_timeout(interval);
+                    if st.load(Ordering::Relaxed) {
+                        return;
                     }
-                    waited = Duration::ZERO;
                     if dead_nodes_named(&dom, peer).is_ok_and(|n| n > 0) {
                         d.store(true, Ordering::Relaxed);
                         return;
@@ -585,6 +582,7 @@ impl Drop for PeerWatch {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Relaxed);
         if let Some(h) = self.handle.take() {
+            h.thread().unpark();
             let _ = h.join();
         }
     }
