@@ -23,7 +23,7 @@ for w in hybrid event spin; do
   scripts/run.sh --law "$law" --cycles "$cycles" --period-ms "$period" --wake "$w" --out "$out/$w" >/dev/null 2>&1
 done
 echo "bench_wake.sh: bare iceoryx2 event ping-pong ..." >&2
-target/release/examples/event_pingpong "$period" "$cycles" > "$out/bare_event_pingpong.json"
+"${CARGO_TARGET_DIR:-target}/release/examples/event_pingpong" "$period" "$cycles" > "$out/bare_event_pingpong.json"
 python3 - "$out" "$period" "$cycles" <<'PY'
 import json, sys, os
 out, period, cycles = sys.argv[1], sys.argv[2], sys.argv[3]

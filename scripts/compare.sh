@@ -67,7 +67,7 @@ mkdir -p "$out/runs" "$out/logs" || die "--out $out: cannot create it"
 
 echo "compare.sh: building (release) ..." >&2
 cargo build --release -q -p plant-proc -p controller-proc
-bin="$here/target/release"
+bin="${CARGO_TARGET_DIR:-$here/target}/release"
 
 # the paper's other scenario(s), for Fig. 2 (ramp) and Fig. 3 (step)
 fig_scenarios=""

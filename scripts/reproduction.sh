@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -q -p controller-proc
-B=target/release/controller-proc
+B="${CARGO_TARGET_DIR:-target}/release/controller-proc"
 TYPO=(--ap 0.9689,0.0099,-0.6185,0.9689 --bp 0.005,0.099)
 
 run() { # run "what" args...

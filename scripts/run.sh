@@ -9,7 +9,9 @@
 # controller to CPU 1, both SCHED_FIFO 80 when permitted (each process reports what it got).
 # Other flags go to the process that knows them (see `plant-proc --help`,
 # `controller-proc run --help`); --model, --omega0, --period-ms, --cycles and --domain go to both.
-# Ctrl-C stops both cleanly; the results are written and merged either way.
+# Ctrl-C stops both cleanly; the results are written and merged either way. Every flag is
+# checked first by the process that takes it (--check): a bad value stops here with one line
+# naming it and exit status 2, before any shared memory is touched.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
@@ -24,7 +26,7 @@ both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal "
 
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }
 
 while [ $# -gt 0 ]; do
@@ -60,7 +62,7 @@ done
 
 echo "run.sh: building (release) ..." >&2
 cargo build --release -q -p plant-proc -p controller-proc
-bin="$here/target/release"
+bin="${CARGO_TARGET_DIR:-$here/target}/release"
 
 ncpu=$(nproc)
 plant_cpu=0; ctrl_cpu=1
@@ -73,11 +75,15 @@ if awk -v c="$cycles" -v p="$period" 'BEGIN { exit !(c == 0 || c * p > 10000) }'
 common_args=(--model "$model" --period-ms "$period" --cycles "$cycles" --domain "$domain" --priority "$priority" --out "$out")
 mkdir -p "$out"
 
-"$bin/controller-proc" run "${common_args[@]}" --cpu "$ctrl_cpu" --law "$law" --scenario "$scenario" --wake "$wake" \
-  "${ctrl_args[@]}" 2> >(tee "$out/controller.log" >&2) &
+ctrl_cmd=("$bin/controller-proc" run "${common_args[@]}" --cpu "$ctrl_cpu" --law "$law" --scenario "$scenario" --wake "$wake" "${ctrl_args[@]}")
+plant_cmd=("$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$plant" --progress-s "$progress" "${plant_args[@]}")
+# every flag and value checked by the process that takes it, before anything starts
+"${ctrl_cmd[@]}" --check || exit 2
+"${plant_cmd[@]}" --check || exit 2
+
+"${ctrl_cmd[@]}" 2> >(tee "$out/controller.log" >&2) &
 ctrl_pid=$!
-"$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$plant" --progress-s "$progress" \
-  "${plant_args[@]}" 2> >(tee "$out/plant.log" >&2) &
+"${plant_cmd[@]}" 2> >(tee "$out/plant.log" >&2) &
 plant_pid=$!
 
 stop() {

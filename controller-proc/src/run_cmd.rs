@@ -43,6 +43,11 @@ pub struct RunCmd {
     /// the time left until the next sample. With this flag, compute_ns is the cold cost.
     #[arg(long)]
     no_law_rehearsal: bool,
+    /// Only check the command line (every flag and value, the design, and that --out is
+    /// writable), then exit: 0 if it is valid, 2 with a one-line error if not. Touches no
+    /// shared memory.
+    #[arg(long)]
+    check: bool,
     /// Directory for the results (created if needed); give the plant the same one.
     #[arg(long, default_value = "runs/last")]
     out: PathBuf,
@@ -104,6 +109,9 @@ impl RunCmd {
             capacity,
             law_rehearsal: !self.no_law_rehearsal,
         };
+        if self.check {
+            return Ok(());
+        }
 
         let mut facts = runtime::report::rt_startup("controller", &self.rt.request());
         // warm the law's code and data once, then start from a clean state

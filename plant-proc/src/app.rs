@@ -30,6 +30,10 @@ pub struct Cli {
     /// Cycles to run (0: until SIGINT/SIGTERM).
     #[arg(long, default_value_t = 100)]
     cycles: u64,
+    /// Only check the command line (every flag and value, and that --out is writable), then
+    /// exit: 0 if it is valid, 2 with a one-line error if not. Touches no shared memory.
+    #[arg(long)]
+    check: bool,
     /// How long after publishing state k to wait for torque k, ms (default: half the period).
     #[arg(long)]
     torque_deadline_ms: Option<f64>,
@@ -151,6 +155,8 @@ fn progress_thread(p: Arc<Progress>, every_s: f64, total: u64, done: Arc<AtomicB
         .name("progress".into())
         .spawn(move || {
             let _ = runtime::rt::block_termination_signals();
+            // it prints: never at the loop's SCHED_FIFO priority, which it inherited
+            let _ = runtime::rt::make_this_thread_normal();
             let step = Duration::from_millis(100);
             let mut waited = Duration::ZERO;
             while !done.load(Ordering::Relaxed) {
@@ -178,6 +184,9 @@ pub fn run(cli: Cli) -> Result<()> {
     // everything the user can get wrong is checked before shared memory is touched
     let cfg = config(&cli)?;
     prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;
+    if cli.check {
+        return Ok(());
+    }
 
     let mut facts = runtime::report::rt_startup("plant", &cli.rt.request());
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)

@@ -1,0 +1,90 @@
+//! The main job as a user runs it: `scripts/run.sh` builds, runs both processes, prints the
+//! report and the results path, and refuses bad input with one line and status 2 before
+//! anything starts.
+
+use std::process::{Command, Output};
+
+use integration_tests::*;
+
+fn run_sh(args: &[&str]) -> Output {
+    // the binaries first, so that run.sh's own `cargo build` finds nothing to do
+    let _ = binaries();
+    Command::new(workspace_root().join("scripts/run.sh"))
+        .args(args)
+        .output()
+        .expect("running scripts/run.sh")
+}
+
+#[test]
+fn run_sh_runs_both_processes_and_prints_the_report() {
+    let (domain, out) = scratch("runsh");
+    let o = run_sh(&[
+        "--cycles",
+        "20",
+        "--period-ms",
+        "20",
+        "--law",
+        "gpc",
+        "--out",
+        out.to_str().unwrap(),
+        "--domain",
+        &domain,
+        // a 90 % torque deadline: the assertion of zero misses must hold on a noisy VM
+        "--torque-deadline-ms",
+        "18",
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "run.sh failed\n{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("pendulum-rt report: law gpc")
+            && stdout.contains("round_trip_ns")
+            && stdout.contains(&format!("results: {}", out.display())),
+        "run.sh prints report.txt and the results path\n{stdout}"
+    );
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(r["cycles"], 20, "{stdout}");
+    assert_eq!(r["deadline_misses"], 0, "{stdout}");
+    assert_eq!(r["law"], "gpc");
+    for f in ["trace.csv", "report.txt", "plant.log", "controller.log"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn run_sh_refuses_bad_input_with_one_line_and_status_2() {
+    let (domain, out) = scratch("runsh-bad");
+    let o = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--law", "nope"], "nope"),
+        (vec!["--theta0", "abc"], "abc"),
+        (vec!["--np", "2", "--nc", "5"], "Np = 2"),
+        (vec!["--period-ms", "-5"], "-5"),
+        (vec!["--cycles"], "--cycles needs a value"),
+        (vec!["stray"], "stray"),
+    ] {
+        let mut full = vec!["--out", o, "--domain", &domain];
+        full.extend(&args);
+        let r = run_sh(&full);
+        let err = String::from_utf8_lossy(&r.stderr);
+        let errors: Vec<&str> = err.lines().filter(|l| l.contains("error")).collect();
+        assert_eq!(r.status.code(), Some(2), "{args:?}: status\n{err}");
+        assert_eq!(errors.len(), 1, "{args:?}: one error line\n{err}");
+        assert!(
+            errors[0].contains(needle),
+            "{args:?}: names the value\n{err}"
+        );
+        assert!(
+            !out.join("plant.log").exists() && !out.join("controller.log").exists(),
+            "{args:?}: a process was started"
+        );
+    }
+    assert!(
+        runtime::transport::leftover_files(&domain).is_empty(),
+        "shared memory was touched"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
