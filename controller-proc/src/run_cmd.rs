@@ -71,6 +71,8 @@ fn us(flag: &str, v: f64) -> Result<u64, UsageError> {
 impl RunCmd {
     /// Runs the controller.
     pub fn run(self) -> Result<()> {
+        // from here on SIGINT/SIGTERM only set a flag: the run stops cleanly at any moment
+        runtime::transport::install_termination_handler()?;
         // all user input is checked before shared memory is touched
         let d = self.design.design()?;
         let (kind, cfg) = self.law.config()?;

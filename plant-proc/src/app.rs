@@ -181,6 +181,8 @@ fn progress_thread(p: Arc<Progress>, every_s: f64, total: u64, done: Arc<AtomicB
 
 /// Runs the plant for the parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    // from here on SIGINT/SIGTERM only set a flag: the run stops cleanly at any moment
+    runtime::transport::install_termination_handler()?;
     // everything the user can get wrong is checked before shared memory is touched
     let cfg = config(&cli)?;
     prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;

@@ -35,12 +35,14 @@
 //!
 //! # Signals
 //!
-//! Construction calls `node.wait(Duration::ZERO)` once, which makes iceoryx2 install its
-//! handler (it only records the signal; the process no longer dies on SIGINT/SIGTERM, it must
-//! poll [`PlantPorts::termination_requested`]). The handler is installed without `SA_RESTART`,
-//! so a blocking [`crate::clock::sleep_until_ns`] returns
-//! [`crate::clock::SleepOutcome::Interrupted`] and a blocking `wait_*` returns `Ok(false)` when
-//! the signal arrives.
+//! [`install_termination_handler`] (called by the processes first thing, and by the ports'
+//! construction) installs a SIGINT/SIGTERM handler (signal-hook) that only sets an atomic flag:
+//! the process no longer dies on the first signal, it polls [`termination_requested`], one
+//! relaxed atomic load, no lock. A second SIGINT ends the process at once (exit status 130).
+//! The handler has `SA_RESTART`, but the calls the loops block in are never restarted after a
+//! handler (signal(7)): a blocking [`crate::clock::sleep_until_ns`] returns
+//! [`crate::clock::SleepOutcome::Interrupted`] and a blocking `wait_*` (`ppoll`) returns
+//! `Ok(false)` when the signal arrives.
 //!
 //! # Clean-up
 //!
@@ -68,7 +70,6 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::sample_mut_uninit::SampleMutUninit;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
-use iceoryx2_bb_posix::signal::SignalHandler;
 use serde::{Deserialize, Serialize};
 
 /// Name of the plant → controller service (pub-sub of [`StateSample`] and its event).
@@ -153,24 +154,41 @@ fn collect_prefixed(dir: &Path, prefix: &str, recurse: bool, out: &mut Vec<PathB
     }
 }
 
-static TERMINATION: AtomicBool = AtomicBool::new(false);
+static TERMINATION: std::sync::OnceLock<std::sync::Arc<AtomicBool>> = std::sync::OnceLock::new();
 
-/// True once SIGINT or SIGTERM has been received by this process (latched: stays true).
-///
-/// Reads iceoryx2's `SignalHandler::termination_requested()` (the handler installed by the
-/// ports' construction). That call consumes the recorded signal, hence the latch. The handler
-/// keeps only the *last* signal: a SIGTERM followed by another caught signal (SIGCONT,
-/// SIGUSR1, ...) before the next poll is lost, so poll every cycle. Non-blocking and
-/// allocation-free (one uncontended mutex).
+/// Installs the SIGINT/SIGTERM handler of the processes (idempotent; see the module docs):
+/// the signals set the flag that [`termination_requested`] reads; a SIGINT that arrives when
+/// the flag is already set ends the process with status 130 (a second Ctrl-C).
+pub fn install_termination_handler() -> Result<()> {
+    let mut result = Ok(());
+    TERMINATION.get_or_init(|| {
+        let flag = std::sync::Arc::new(AtomicBool::new(false));
+        let register = || -> std::io::Result<()> {
+            // the conditional shutdown first: it acts on the flag as it was before this signal
+            signal_hook::flag::register_conditional_shutdown(
+                signal_hook::consts::SIGINT,
+                130,
+                std::sync::Arc::clone(&flag),
+            )?;
+            for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+                signal_hook::flag::register(sig, std::sync::Arc::clone(&flag))?;
+            }
+            Ok(())
+        };
+        if let Err(e) = register() {
+            result = Err(anyhow::Error::from(e).context("installing the SIGINT/SIGTERM handler"));
+        }
+        flag
+    });
+    result
+}
+
+/// True once SIGINT or SIGTERM has been received by this process (latched: stays true), after
+/// [`install_termination_handler`]. One relaxed atomic load: no lock, no system call, no
+/// allocation.
+#[inline]
 pub fn termination_requested() -> bool {
-    if TERMINATION.load(Ordering::Relaxed) {
-        return true;
-    }
-    if SignalHandler::termination_requested() {
-        TERMINATION.store(true, Ordering::Relaxed);
-        return true;
-    }
-    false
+    TERMINATION.get().is_some_and(|f| f.load(Ordering::Relaxed))
 }
 
 /// Result of a dead-node clean-up in the domain.
@@ -283,10 +301,7 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
             failed: state.failed_cleanups,
         };
 
-        // Installs iceoryx2's SIGINT/SIGTERM handler (done lazily at the first wait).
-        if node.wait(Duration::ZERO).is_err() {
-            TERMINATION.store(true, Ordering::Relaxed);
-        }
+        install_termination_handler()?;
 
         let tx_pubsub = open_pubsub::<Tx>(&node, tx, domain)?;
         let rx_pubsub = open_pubsub::<Rx>(&node, rx, domain)?;
@@ -620,7 +635,7 @@ macro_rules! ports {
             #[doc = concat!("Creates the ", $node, "'s node, services and ports in `domain` \
                 (open-or-create, so the peer may or may not exist yet). Removes dead nodes of \
                 the domain first ([`", stringify!($name), "::startup_cleanup`]) and installs \
-                iceoryx2's SIGINT/SIGTERM handler.")]
+                the SIGINT/SIGTERM handler ([`install_termination_handler`]).")]
             pub fn new(domain: &str) -> Result<Self> {
                 Endpoint::new(domain, $node, $txs, $rxs).map($name)
             }

@@ -1,5 +1,6 @@
-//! SIGTERM handling with iceoryx2's handler installed by the ports (no libtest harness: the
-//! child processes run the code under test on their main thread, see Cargo.toml).
+//! SIGTERM handling with the process's handler (`install_termination_handler`, installed by
+//! the ports; no libtest harness: the child processes run the code under test on their main
+//! thread, see Cargo.toml).
 //!
 //! Checks: a SIGTERM interrupts `clock_nanosleep` (EINTR → `SleepOutcome::Interrupted`) and a
 //! blocking event wait (`Ok(false)`); `termination_requested()` latches; a SIGTERM that
