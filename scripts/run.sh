@@ -69,6 +69,9 @@ plant_cpu=0; ctrl_cpu=1
 if [ "$ncpu" -lt 2 ]; then
   echo "run.sh: warning: only $ncpu CPU: both processes share CPU 0" >&2; ctrl_cpu=0
 fi
+if [ "$wake" = spin ] && [ "$priority" != 0 ]; then
+  echo "run.sh: warning: --wake spin holds CPU $ctrl_cpu at SCHED_FIFO $priority; the kernel's RT throttling stalls it for tens of ms now and then (README, 'Results')" >&2
+fi
 progress=0
 if awk -v c="$cycles" -v p="$period" 'BEGIN { exit !(c == 0 || c * p > 10000) }'; then progress=5; fi
 
