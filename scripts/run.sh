@@ -6,7 +6,8 @@
 #
 # Defaults: --law ppid --model inverted --scenario step --plant nonlinear --cycles 100
 # --period-ms 100 --wake hybrid --out runs/<UTC timestamp>. The plant is pinned to CPU 0 and the
-# controller to CPU 1, both SCHED_FIFO 80 when permitted (each process reports what it got).
+# controller to CPU 1, both SCHED_FIFO 80 when permitted (each process reports what it got;
+# --priority 0 asks for none).
 # Other flags go to the process that knows them (see `plant-proc --help`,
 # `controller-proc run --help`); --model, --omega0, --period-ms, --cycles and --domain go to both.
 # Ctrl-C stops both cleanly; the results are written and merged either way. Every flag is
@@ -26,7 +27,7 @@ both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal "
 
-usage() { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }
 
 while [ $# -gt 0 ]; do
@@ -75,7 +76,9 @@ fi
 progress=0
 if awk -v c="$cycles" -v p="$period" 'BEGIN { exit !(c == 0 || c * p > 10000) }'; then progress=5; fi
 
-common_args=(--model "$model" --period-ms "$period" --cycles "$cycles" --domain "$domain" --priority "$priority" --out "$out")
+common_args=(--model "$model" --period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out")
+# --priority 0: do not ask for SCHED_FIFO at all (both run SCHED_OTHER)
+[ "$priority" = 0 ] || common_args+=(--priority "$priority")
 mkdir -p "$out"
 
 ctrl_cmd=("$bin/controller-proc" run "${common_args[@]}" --cpu "$ctrl_cpu" --law "$law" --scenario "$scenario" --wake "$wake" "${ctrl_args[@]}")
