@@ -205,11 +205,12 @@ pub fn text_report(r: &serde_json::Value) -> String {
         let rt = &r["rt"][p];
         let _ = writeln!(
             s,
-            "{p:<10}: {} prio {} | cpu {} | mlock {} | loop CPU {:.3} %{}",
+            "{p:<10}: {} prio {} | cpu {} | mlock {} | timer slack {} ns | loop CPU {:.3} %{}",
             rt["policy"].as_str().unwrap_or("?"),
             rt["priority"],
             rt["cpu"],
             rt["mlock"],
+            rt["timer_slack_ns"],
             r["cpu_percent"][p].as_f64().unwrap_or(0.0),
             rt["warnings"]
                 .as_array()

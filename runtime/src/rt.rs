@@ -36,6 +36,12 @@ pub struct RtGranted {
     pub cpu: Option<Vec<usize>>,
     /// Whether `mlockall(MCL_CURRENT | MCL_FUTURE)` succeeded in this call.
     pub mlock: bool,
+    /// The calling thread's timer slack, ns, read back with `prctl(PR_GET_TIMERSLACK)` after
+    /// [`apply`] set it to 1 ns (-1 if it could not be read). The kernel lets a SCHED_OTHER
+    /// thread's timers expire up to this late to batch wake-ups (50 µs by default); it is
+    /// ignored for SCHED_FIFO threads. Needs no privilege.
+    #[serde(default)]
+    pub timer_slack_ns: i64,
     /// One entry per request that was refused or could not be verified, e.g.
     /// `"SCHED_FIFO 80 refused (EPERM): running SCHED_OTHER"`.
     pub warnings: Vec<String>,
@@ -76,6 +82,20 @@ pub fn apply(req: &RtRequest) -> RtGranted {
             ));
         }
     }
+
+    // The smallest timer slack: without SCHED_FIFO the kernel would let every absolute sleep
+    // end up to 50 µs late (measured: plant wake lateness p50 109 µs at SCHED_OTHER against
+    // 61 µs at SCHED_FIFO, docs/results/extra/priority-*).
+    // SAFETY: plain prctl with an integer argument.
+    if unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong) } != 0 {
+        let e = std::io::Error::last_os_error();
+        warnings.push(format!(
+            "PR_SET_TIMERSLACK 1 ns refused ({})",
+            errno_name(&e)
+        ));
+    }
+    // SAFETY: plain prctl; returns the slack or -1.
+    let timer_slack_ns = i64::from(unsafe { libc::prctl(libc::PR_GET_TIMERSLACK) });
 
     // Read back.
     // SAFETY: pid 0 = the calling thread.
@@ -125,6 +145,7 @@ pub fn apply(req: &RtRequest) -> RtGranted {
         priority,
         cpu,
         mlock,
+        timer_slack_ns,
         warnings,
     }
 }
