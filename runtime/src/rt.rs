@@ -38,8 +38,8 @@ pub struct RtGranted {
     pub mlock: bool,
     /// The calling thread's timer slack, ns, read back with `prctl(PR_GET_TIMERSLACK)` after
     /// [`apply`] set it to 1 ns (-1 if it could not be read). The kernel lets a SCHED_OTHER
-    /// thread's timers expire up to this late to batch wake-ups (50 µs by default); it is
-    /// ignored for SCHED_FIFO threads. Needs no privilege.
+    /// thread's timers expire up to this late to batch wake-ups (50 µs by default); a
+    /// SCHED_FIFO thread has none (reads back 0). Needs no privilege.
     #[serde(default)]
     pub timer_slack_ns: i64,
     /// One entry per request that was refused or could not be verified, e.g.
