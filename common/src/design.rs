@@ -88,8 +88,8 @@ fn parse_complex(s: &str) -> Option<Complex<f64>> {
     Some(Complex::new(re, im))
 }
 
-/// Everything a design depends on. Build with [`DesignParams::new`] (validated) or set fields
-/// and call [`DesignParams::validate`].
+/// Everything a design depends on. Start from [`DesignParams::paper_defaults`], set fields,
+/// and call [`DesignParams::validate`] (`Design::new` validates too).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DesignParams {
     /// The plant model and its sample time.
@@ -113,7 +113,7 @@ pub struct DesignParams {
     pub observer_gain: Option<[f64; 2]>,
     /// Use these predictive-PID gains β instead of the matched ones (for `ppid`).
     pub pid_beta: Option<[f64; 3]>,
-    /// Use this state gain Kmpc (and Ky = Kmpc[2]) instead of the optimal one; the PID gains
+    /// Use this state gain Kmpc (and Ky = Kmpc\[2\]) instead of the optimal one; the PID gains
     /// are then matched to it.
     pub kmpc: Option<[f64; 3]>,
 }
