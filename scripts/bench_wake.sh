@@ -5,13 +5,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cycles=100 period=100 law=ppid out=""
+need() { [ $# -ge 2 ] || { echo "bench_wake.sh: error: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
-    --cycles) cycles=$2; shift 2 ;;
-    --period-ms) period=$2; shift 2 ;;
-    --law) law=$2; shift 2 ;;
-    --out) out=$2; shift 2 ;;
-    -h|--help) sed -n '2,4p' "$0"; exit 0 ;;
+    --cycles) need "$@"; cycles=$2; shift 2 ;;
+    --period-ms) need "$@"; period=$2; shift 2 ;;
+    --law) need "$@"; law=$2; shift 2 ;;
+    --out) need "$@"; out=$2; shift 2 ;;
+    -h|--help) sed -n '2,4p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "bench_wake.sh: error: unknown argument '$1'" >&2; exit 2 ;;
   esac
 done

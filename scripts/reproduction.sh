@@ -2,6 +2,11 @@
 # Reruns every command behind docs/REPRODUCTION.md and prints the numbers it quotes.
 # Usage: scripts/reproduction.sh            (builds controller-proc in release if needed)
 set -euo pipefail
+case "${1:-}" in
+  -h|--help) sed -n '2,3p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+  "") ;;
+  *) echo "reproduction.sh: error: unexpected argument '$1' (it takes none; see --help)" >&2; exit 2 ;;
+esac
 cd "$(dirname "$0")/.."
 cargo build --release -q -p controller-proc
 B="${CARGO_TARGET_DIR:-target}/release/controller-proc"
