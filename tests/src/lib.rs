@@ -175,3 +175,18 @@ pub fn read_json(path: &Path) -> serde_json::Value {
         std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()))
 }
+
+/// Asserts that the kernel counted no read or write system call, and no byte read or written,
+/// on a loop thread over its loop: `a` is a process's `loop_thread` object (`plant.json`,
+/// `controller.json`) or `rt_thread.<process>` of `report.json` (`runtime::activity`).
+pub fn assert_loop_thread_did_no_io(what: &str, a: &serde_json::Value) {
+    assert!(a.is_object(), "{what}: no loop-thread counters");
+    for k in [
+        "write_syscalls",
+        "bytes_written",
+        "read_syscalls",
+        "bytes_read",
+    ] {
+        assert_eq!(a[k].as_u64(), Some(0), "{what}: loop thread {k}: {a}");
+    }
+}

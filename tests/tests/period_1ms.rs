@@ -25,15 +25,7 @@ fn a_1ms_period_runs_2000_cycles_with_zero_lost_samples() {
     assert_eq!(ctrl["counters"]["rejected_samples"], 0, "{logs}");
     // at 1000 cycles per second too, neither loop thread printed or did file I/O
     for (name, r) in [("plant", &plant), ("controller", &ctrl)] {
-        let a = &r["loop_thread"];
-        for k in [
-            "write_syscalls",
-            "read_syscalls",
-            "bytes_written",
-            "bytes_read",
-        ] {
-            assert_eq!(a[k].as_u64(), Some(0), "{name} loop thread {k}: {a}");
-        }
+        assert_loop_thread_did_no_io(name, &r["loop_thread"]);
     }
     // deadline misses are reported, not asserted: the hypervisor pauses the vCPU for up to
     // ~23 ms a few times a minute (spec/realtime.md), longer than a 0.5 ms torque deadline

@@ -137,15 +137,7 @@ fn run_law(law: &str, plant_extra: &[&str]) {
     // mlockall granted no page fault (runtime::activity)
     for p in ["plant", "controller"] {
         let a = &r["rt_thread"][p];
-        assert!(a.is_object(), "{law}: rt_thread.{p} missing\n{logs}");
-        for k in [
-            "write_syscalls",
-            "bytes_written",
-            "read_syscalls",
-            "bytes_read",
-        ] {
-            assert_eq!(a[k].as_u64(), Some(0), "{law}: {p} loop thread {k}: {a}");
-        }
+        assert_loop_thread_did_no_io(&format!("{law}: {p}"), a);
         assert_eq!(a["major_faults"].as_u64(), Some(0), "{law}: {p}: {a}");
         if r["rt"][p]["mlock"] == true {
             assert_eq!(a["minor_faults"].as_u64(), Some(0), "{law}: {p}: {a}");
