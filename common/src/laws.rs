@@ -59,6 +59,21 @@ impl LawKind {
         }
     }
 
+    /// One line on what the law is (the CLI's help for its name).
+    pub fn summary(self) -> &'static str {
+        match self {
+            LawKind::Ppid => "Predictive PID of the paper (eq. 32–33), gains matched at M = 0",
+            LawKind::PpidEq => "Exact GPC equivalent in PID form (β plus γ·Δu(k−1))",
+            LawKind::PpidBank => "Bank of M + 1 predictive PIDs on model-predicted errors (M = Np)",
+            LawKind::Gpc => "Unconstrained GPC, precomputed gain, observer state",
+            LawKind::GpcState => "Unconstrained GPC, precomputed gain, measured state",
+            LawKind::GpcOnline => {
+                "Unconstrained GPC solved on line each sample (Cholesky of H once)"
+            }
+            LawKind::Cgpc => "Constrained GPC: Hildreth QP with amplitude and rate limits",
+        }
+    }
+
     /// Parses a CLI name.
     pub fn from_name(s: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|l| l.name() == s)

@@ -136,36 +136,34 @@ impl From<ModelArg> for ModelKind {
     }
 }
 
-/// Control law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum LawArg {
-    /// Predictive PID of the paper (eq. 32–33), gains matched at M = 0.
-    Ppid,
-    /// Exact GPC equivalent in PID form (β plus γ·Δu(k−1)).
-    PpidEq,
-    /// Bank of M + 1 predictive PIDs on model-predicted errors (M = Np).
-    PpidBank,
-    /// Unconstrained GPC, precomputed gain, observer state.
-    Gpc,
-    /// Unconstrained GPC, precomputed gain, measured state.
-    GpcState,
-    /// Unconstrained GPC solved on line each sample (Cholesky of H once).
-    GpcOnline,
-    /// Constrained GPC: Hildreth QP with amplitude and rate limits.
-    Cgpc,
+/// A control law on the command line: every [`LawKind`] by its [`LawKind::name`], with
+/// [`LawKind::summary`] as its help, so a new law in [`LawKind::ALL`] needs no edit here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LawArg(pub LawKind);
+
+const LAW_ARGS: [LawArg; LawKind::ALL.len()] = {
+    let mut a = [LawArg(LawKind::ALL[0]); LawKind::ALL.len()];
+    let mut i = 0;
+    while i < a.len() {
+        a[i] = LawArg(LawKind::ALL[i]);
+        i += 1;
+    }
+    a
+};
+
+impl ValueEnum for LawArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &LAW_ARGS
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.0.name()).help(self.0.summary()))
+    }
 }
 
 impl From<LawArg> for LawKind {
     fn from(l: LawArg) -> Self {
-        match l {
-            LawArg::Ppid => LawKind::Ppid,
-            LawArg::PpidEq => LawKind::PpidEq,
-            LawArg::PpidBank => LawKind::PpidBank,
-            LawArg::Gpc => LawKind::Gpc,
-            LawArg::GpcState => LawKind::GpcState,
-            LawArg::GpcOnline => LawKind::GpcOnline,
-            LawArg::Cgpc => LawKind::Cgpc,
-        }
+        l.0
     }
 }
 
