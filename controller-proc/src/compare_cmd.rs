@@ -1310,6 +1310,21 @@ mod plot {
         r.map_err(|e| anyhow!("drawing: {e:?}"))
     }
 
+    /// The legend box every plot uses: at `pos`, on a translucent white ground, framed.
+    pub fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+        chart: &mut ChartContext<'a, DB, CT>,
+        pos: SeriesLabelPosition,
+        font_size: u32,
+    ) -> Result<()> {
+        pe(chart
+            .configure_series_labels()
+            .position(pos)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .label_font(("sans-serif", font_size))
+            .draw())
+    }
+
     /// Draws with `$f(&root, $data)` into `$stem.svg` and `$stem.png` of size `$size`.
     macro_rules! both {
         ($stem:expr, $size:expr, $f:path, $data:expr) => {{
@@ -1550,13 +1565,7 @@ mod plot {
                 });
             pe(chart.draw_series(std::iter::once(Circle::new(*max, 4, g.filled()))))?;
         }
-        pe(chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw())?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
         Ok(())
     }
 
@@ -1689,13 +1698,7 @@ mod plot {
             .label(format!("y, {}", t.law))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         }
-        pe(c1
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw())?;
+        legend(&mut c1, SeriesLabelPosition::LowerRight, 13)?;
         let mut c2 = pe(ChartBuilder::on(&bottom)
             .margin(12)
             .x_label_area_size(40)
@@ -1717,13 +1720,7 @@ mod plot {
             .label(format!("u, {}", t.law))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         }
-        pe(c2
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw())?;
+        legend(&mut c2, SeriesLabelPosition::UpperRight, 13)?;
         for (i, s) in f.sources.iter().enumerate() {
             pe(foot.draw(&Text::new(
                 s.clone(),
@@ -1737,7 +1734,7 @@ mod plot {
 
 /// `--scaling`: SCALING.md and its plot from the criterion output of the `scaling` bench.
 mod scaling {
-    use super::plot::pe;
+    use super::plot::{legend, pe};
     use super::*;
 
     /// One benchmark: its meta data from the bench and criterion's estimate.
@@ -2326,13 +2323,7 @@ mod scaling {
                 )))?;
             }
         }
-        pe(chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw())?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, 14)?;
         Ok(())
     }
 }
