@@ -97,25 +97,21 @@ pub fn spawn_pair_wrapped(
         "--priority",
         "80",
     ];
-    let c = command(ctrl_wrap, cb)
-        .arg("run")
-        .args(base)
-        .args(["--cpu", "1"])
-        .args(common)
-        .args(ctrl)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn controller-proc");
-    let p = command(plant_wrap, pb)
-        .args(base)
-        .args(["--cpu", "0"])
-        .args(common)
-        .args(plant)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn plant-proc");
+    let spawn = |wrap: &[&str], bin: &Path, sub: &[&str], cpu: &str, own: &[&str]| {
+        command(wrap, bin)
+            .args(sub)
+            .args(base)
+            .args(["--cpu", cpu])
+            .args(common)
+            .args(own)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawn {}: {e}", bin.display()))
+    };
+    // the controller first: it waits for the plant
+    let c = spawn(ctrl_wrap, cb, &["run"], "1", ctrl);
+    let p = spawn(plant_wrap, pb, &[], "0", plant);
     (p, c)
 }
 
