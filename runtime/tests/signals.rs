@@ -6,7 +6,8 @@
 //! blocking event wait (`Ok(false)`); `termination_requested()` latches; a SIGTERM that
 //! arrives before the loop is not lost; with the loop on a non-main thread,
 //! `block_termination_signals()` in the main thread steers the signal to the loop thread; the
-//! process then exits normally and leaves no file of its domain behind.
+//! process then exits normally and leaves no file of its domain behind; a second SIGINT ends a
+//! process that is stuck in its shutdown with status 130.
 
 mod support;
 
@@ -69,6 +70,18 @@ fn child_main(role: &str, domain: &str) {
             });
             h.join().unwrap();
         }
+        "stuck" => {
+            // a shutdown that never finishes: only a second SIGINT can end it
+            let ports = ControllerPorts::new(domain).unwrap();
+            println!("READY");
+            while !ports.termination_requested() {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            println!("FIRST");
+            loop {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
         other => panic!("unknown role {other}"),
     }
 }
@@ -106,6 +119,30 @@ fn case(role: &str, expect: &str, delay: Duration) {
     println!("test signals::{role} ... ok (exited {exit_after:?} after SIGTERM; {out:?})");
 }
 
+/// The first SIGINT only sets the flag; a second one ends the process with status 130.
+fn second_sigint() {
+    let domain = unique_domain("int2");
+    let mut ch = child("", "stuck", &domain).spawn().unwrap();
+    let out = lines(ch.stdout.take().unwrap());
+    wait_line(&out, "READY", Duration::from_secs(20));
+    let pid = ch.id() as libc::pid_t;
+    // SAFETY: plain system call on our own child.
+    let sigint = || assert_eq!(unsafe { libc::kill(pid, libc::SIGINT) }, 0);
+    sigint();
+    wait_line(&out, "FIRST", Duration::from_secs(10));
+    assert!(
+        ch.try_wait().unwrap().is_none(),
+        "the first SIGINT ended the process"
+    );
+    sigint();
+    let status = wait_exit(&mut ch, Duration::from_secs(10));
+    assert_eq!(status.code(), Some(130), "second SIGINT: {status:?}");
+    // a process ended this way leaves its node behind: the next start cleans it up
+    runtime::transport::cleanup_domain(&domain).unwrap();
+    assert_eq!(leftover_files(&domain), Vec::<PathBuf>::new());
+    println!("test signals::second_sigint ... ok (exit status 130)");
+}
+
 fn main() {
     if let Some((role, domain)) = role() {
         child_main(&role, &domain);
@@ -115,5 +152,6 @@ fn main() {
     case("wait", "WAIT false", Duration::from_millis(200));
     case("early", "TERM", Duration::ZERO);
     case("thread", "SLEEP Interrupted", Duration::from_millis(200));
-    println!("signals: 4 cases passed");
+    second_sigint();
+    println!("signals: 5 cases passed");
 }
