@@ -44,8 +44,9 @@ pub enum SleepOutcome {
 /// `clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`.
 ///
 /// Returns [`SleepOutcome::Interrupted`] on `EINTR` (a caught signal, e.g. SIGTERM/SIGINT with
-/// the iceoryx2 handler installed: its handler is installed without `SA_RESTART`, so the sleep
-/// is interrupted), [`SleepOutcome::Reached`] otherwise. No allocation, no retry loop inside.
+/// the process's handler installed: `clock_nanosleep` is never restarted after a handler,
+/// whatever `SA_RESTART` says), [`SleepOutcome::Reached`] otherwise; a deadline already past
+/// still makes the system call, which returns at once. No allocation, no retry loop inside.
 #[inline]
 pub fn sleep_until_ns(deadline_ns: u64) -> SleepOutcome {
     let ts = libc::timespec {
