@@ -88,6 +88,12 @@ fn parse_complex(s: &str) -> Option<Complex<f64>> {
     Some(Complex::new(re, im))
 }
 
+/// Longest prediction horizon a design accepts (F and Φ have Np rows; at Np = 10 000 they
+/// take 0.5 MB and a design takes well under a second).
+pub const MAX_NP: usize = 10_000;
+/// Longest control horizon a design accepts (H is Nc×Nc, the QP has 4·Nc constraints).
+pub const MAX_NC: usize = 100;
+
 /// Everything a design depends on. Start from [`DesignParams::paper_defaults`], set fields,
 /// and call [`DesignParams::validate`] (`Design::new` validates too).
 #[derive(Debug, Clone, PartialEq)]
@@ -140,6 +146,20 @@ impl DesignParams {
     pub fn validate(&self) -> Result<(), DesignError> {
         if self.nc == 0 {
             return Err(DesignError::NcZero);
+        }
+        if self.nc > MAX_NC {
+            return Err(DesignError::HorizonTooLong {
+                name: "control horizon Nc",
+                value: self.nc,
+                max: MAX_NC,
+            });
+        }
+        if self.np > MAX_NP {
+            return Err(DesignError::HorizonTooLong {
+                name: "prediction horizon Np",
+                value: self.np,
+                max: MAX_NP,
+            });
         }
         if self.np < self.nc {
             return Err(DesignError::NpLessThanNc {
@@ -567,6 +587,15 @@ impl Design {
                 .collect(),
             ppid_spectral_radius: self.ppid_closed_loop_eigenvalues[0].norm(),
             closed_loop_spectral_radius: self.closed_loop_eigenvalues[0].norm(),
+            law_spectral_radius: crate::laws::LawKind::ALL
+                .iter()
+                .map(|&k| {
+                    (
+                        k.name().to_string(),
+                        crate::laws::closed_loop_radius(k, self),
+                    )
+                })
+                .collect(),
         }
     }
 }
@@ -631,4 +660,7 @@ pub struct DesignReport {
     pub ppid_closed_loop_eigenvalues: Vec<[f64; 2]>,
     /// Largest |z| of `ppid_closed_loop_eigenvalues` (≥ 1: `ppid` is not stable here).
     pub ppid_spectral_radius: f64,
+    /// Spectral radius of each law's closed loop on the linear model, by law name
+    /// ([`crate::laws::closed_loop_radius`]; ≥ 1: that law is not stable with this design).
+    pub law_spectral_radius: std::collections::BTreeMap<String, f64>,
 }

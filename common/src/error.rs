@@ -29,6 +29,29 @@ pub enum DesignError {
         /// Control horizon.
         nc: usize,
     },
+    /// A horizon is longer than the design accepts ([`crate::design::MAX_NP`],
+    /// [`crate::design::MAX_NC`]).
+    #[error("{name} = {value} is too long: at most {max} (the matrices grow with it)")]
+    HorizonTooLong {
+        /// "prediction horizon Np" or "control horizon Nc".
+        name: &'static str,
+        /// The offending value.
+        value: usize,
+        /// The largest accepted.
+        max: usize,
+    },
+    /// The closed loop of the chosen law on the linear model is not stable.
+    #[error(
+        "law {law}: the closed loop on the linear model is NOT stable (spectral radius          {radius:.4} >= 1){hint}; pass --allow-unstable to run it anyway"
+    )]
+    UnstableLoop {
+        /// Law name.
+        law: &'static str,
+        /// Largest |z| of the closed loop's eigenvalues.
+        radius: f64,
+        /// What to change (may be empty).
+        hint: String,
+    },
     /// The move-suppression weight is negative.
     #[error("weight r = {0} is negative: it must be >= 0")]
     NegativeWeight(f64),

@@ -197,6 +197,49 @@ pub trait ControlLaw: Send + std::fmt::Debug {
     fn rehearse(&mut self, m: &Measurement) {
         let _ = m;
     }
+    /// Prepares the law to take over a plant that is already running (bumpless transfer),
+    /// instead of starting from rest: `m` is the current measurement and `u_applied` the torque
+    /// the plant applied over the previous period. Afterwards the law behaves as if it had been
+    /// in the loop all along with the torque held at `u_applied`: its integrator holds
+    /// `u_applied`, and the past it needs (errors, previous states, the observer's estimate) is
+    /// reconstructed from the measured state by stepping the linear model back with that torque
+    /// ([`Backstep`]). The next `step(m)` then returns `u_applied` plus the increment the law
+    /// would compute in steady operation, not a jump from zero. Allocation-free. Every law must
+    /// implement it (there is no default): a law that forgets it would kick the plant.
+    fn resume(&mut self, m: &Measurement, u_applied: f64);
+}
+
+/// The linear model stepped backwards with the torque held: x(k−1) = Ap⁻¹ (x(k) − Bp u), used
+/// by [`ControlLaw::resume`] to reconstruct a law's past from the current measurement.
+#[derive(Debug, Clone, Copy)]
+pub struct Backstep {
+    ap_inv: Matrix2<f64>,
+    bp: Vector2<f64>,
+    cp: RowVector2<f64>,
+}
+
+impl Backstep {
+    /// From a design's Ap, Bp, Cp (Ap is invertible: it is a matrix exponential).
+    pub fn new(d: &Design) -> Self {
+        Self {
+            ap_inv: d.ap.try_inverse().unwrap_or_else(Matrix2::identity),
+            bp: d.bp,
+            cp: d.cp,
+        }
+    }
+
+    /// x(k−1) from x(k), with u(k−1) = `u`.
+    #[inline]
+    pub fn prev(&self, x: [f64; 2], u: f64) -> [f64; 2] {
+        let p = self.ap_inv * (Vector2::new(x[0], x[1]) - self.bp * u);
+        [p[0], p[1]]
+    }
+
+    /// The output Cp·x.
+    #[inline]
+    pub fn output(&self, x: [f64; 2]) -> f64 {
+        self.cp[0] * x[0] + self.cp[1] * x[1]
+    }
 }
 
 /// Builds `kind` from `design` (all gains precomputed here, off the real-time path).
@@ -209,12 +252,14 @@ pub fn build(
     Ok(match kind {
         LawKind::Ppid => Box::new(Ppid {
             beta,
+            back: Backstep::new(design),
             e1: 0.0,
             e2: 0.0,
             u: 0.0,
         }),
         LawKind::PpidEq => Box::new(PpidEq {
             beta,
+            back: Backstep::new(design),
             gamma: design.gamma_eq,
             y1: 0.0,
             y2: 0.0,
@@ -232,6 +277,7 @@ pub fn build(
         LawKind::GpcState => Box::new(GpcState {
             ky: design.ky,
             kmpc: design.kmpc,
+            back: Backstep::new(design),
             x_prev: None,
             u: 0.0,
         }),
@@ -258,6 +304,7 @@ pub struct Observer {
     l: Vector2<f64>,
     xhat: Vector2<f64>,
     xhat_prev: Vector2<f64>,
+    back: Backstep,
 }
 
 impl Observer {
@@ -270,7 +317,17 @@ impl Observer {
             l: d.l_ob,
             xhat: Vector2::zeros(),
             xhat_prev: Vector2::zeros(),
+            back: Backstep::new(d),
         }
+    }
+
+    /// Starts the estimate at the measured state x(k) (the state sample carries θ and θ̇), with
+    /// x̂(k−1) stepped back from it with the held torque `u` ([`Backstep`]), for
+    /// [`ControlLaw::resume`].
+    pub fn resume(&mut self, x: [f64; 2], u: f64) {
+        let p = self.back.prev(x, u);
+        self.xhat = Vector2::new(x[0], x[1]);
+        self.xhat_prev = Vector2::new(p[0], p[1]);
     }
 
     /// X̂(k) = [x̂(k) − x̂(k−1); y(k)].
@@ -316,6 +373,7 @@ impl Observer {
 #[derive(Debug)]
 struct Ppid {
     beta: [f64; 3],
+    back: Backstep,
     e1: f64,
     e2: f64,
     u: f64,
@@ -346,11 +404,19 @@ impl ControlLaw for Ppid {
         std::hint::black_box(self.step(m));
         (self.e1, self.e2, self.u) = saved;
     }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        let x1 = self.back.prev(m.x, u_applied);
+        let x2 = self.back.prev(x1, u_applied);
+        self.e1 = m.r - self.back.output(x1);
+        self.e2 = m.r - self.back.output(x2);
+        self.u = u_applied;
+    }
 }
 
 #[derive(Debug)]
 struct PpidEq {
     beta: [f64; 3],
+    back: Backstep,
     gamma: f64,
     y1: f64,
     y2: f64,
@@ -390,6 +456,13 @@ impl ControlLaw for PpidEq {
         std::hint::black_box(self.step(m));
         (self.y1, self.y2, self.du1, self.u, self.started) = saved;
     }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        let x1 = self.back.prev(m.x, u_applied);
+        let x2 = self.back.prev(x1, u_applied);
+        (self.y1, self.y2) = (self.back.output(x1), self.back.output(x2));
+        // u(k−1) = u(k−2) = u_applied: no increment in the reconstructed past
+        (self.du1, self.u, self.started) = (0.0, u_applied, true);
+    }
 }
 
 /// The bank Σ_{i=0..M} Σ_d β_d ê(k+i−d) collapsed to its coefficients (exact, constant cost):
@@ -400,6 +473,7 @@ struct PpidBank {
     cm: [f64; 3],
     cr: f64,
     w: RowVector3<f64>,
+    back: Backstep,
     e1: f64,
     e2: f64,
     x_prev: Option<[f64; 2]>,
@@ -431,6 +505,7 @@ impl PpidBank {
             cm,
             cr,
             w,
+            back: Backstep::new(d),
             e1: 0.0,
             e2: 0.0,
             x_prev: None,
@@ -467,6 +542,13 @@ impl ControlLaw for PpidBank {
         let saved = (self.e1, self.e2, self.x_prev, self.u);
         std::hint::black_box(self.step(m));
         (self.e1, self.e2, self.x_prev, self.u) = saved;
+    }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        let x1 = self.back.prev(m.x, u_applied);
+        let x2 = self.back.prev(x1, u_applied);
+        self.e1 = m.r - self.back.output(x1);
+        self.e2 = m.r - self.back.output(x2);
+        (self.x_prev, self.u) = (Some(x1), u_applied);
     }
 }
 
@@ -505,12 +587,17 @@ impl ControlLaw for Gpc {
         self.obs.restore(saved.0);
         self.u = saved.1;
     }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        self.obs.resume(m.x, u_applied);
+        self.u = u_applied;
+    }
 }
 
 #[derive(Debug)]
 struct GpcState {
     ky: f64,
     kmpc: RowVector3<f64>,
+    back: Backstep,
     x_prev: Option<[f64; 2]>,
     u: f64,
 }
@@ -539,6 +626,9 @@ impl ControlLaw for GpcState {
         let saved = (self.x_prev, self.u);
         std::hint::black_box(self.step(m));
         (self.x_prev, self.u) = saved;
+    }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        (self.x_prev, self.u) = (Some(self.back.prev(m.x, u_applied)), u_applied);
     }
 }
 
@@ -608,6 +698,10 @@ impl ControlLaw for GpcOnline {
         std::hint::black_box(self.step(m));
         self.obs.restore(saved.0);
         self.u = saved.1;
+    }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        self.obs.resume(m.x, u_applied);
+        self.u = u_applied;
     }
 }
 
@@ -696,5 +790,60 @@ impl ControlLaw for Cgpc {
         std::hint::black_box(self.step(m));
         self.obs.restore(saved.0);
         self.u = saved.1;
+    }
+    fn resume(&mut self, m: &Measurement, u_applied: f64) {
+        self.obs.resume(m.x, u_applied);
+        self.u = u_applied;
+    }
+}
+
+/// The spectral radius (largest |z| of the eigenvalues) of the closed loop of law `kind` with
+/// the *linear* model of `design` (r = 0; below 1: the loop is stable). Each law's loop:
+///
+/// - `ppid`: the plant with the velocity-form PID, state [x(k), u(k−1), e(k−1), e(k−2)]
+///   ([`Design::ppid_closed_loop_eigenvalues`]);
+/// - `ppid-eq`, `gpc-state`: the state feedback A − B·Kmpc on the augmented state [Δx, y]
+///   ([`Design::closed_loop_eigenvalues`]; `ppid-eq` equals `gpc-state` from rest);
+/// - `gpc`, `gpc-online`, `cgpc`: the same with the observer, whose poles join the closed
+///   loop's (separation principle); for `cgpc` this is the loop while no constraint is
+///   active, i.e. near the equilibrium;
+/// - `ppid-bank`: the plant with the collapsed bank, state [x(k), x(k−1), u(k−1), e(k−1),
+///   e(k−2)].
+pub fn closed_loop_radius(kind: LawKind, design: &Design) -> f64 {
+    let max = |z: &[nalgebra::Complex<f64>]| z.iter().map(|c| c.norm()).fold(0.0, f64::max);
+    match kind {
+        LawKind::Ppid => max(&design.ppid_closed_loop_eigenvalues),
+        LawKind::PpidEq | LawKind::GpcState => max(&design.closed_loop_eigenvalues),
+        LawKind::Gpc | LawKind::GpcOnline | LawKind::Cgpc => {
+            max(&design.closed_loop_eigenvalues).max(max(&design.observer_poles))
+        }
+        LawKind::PpidBank => {
+            let b = PpidBank::new(design);
+            let (ap, bp, cp) = (design.ap, design.bp, design.cp);
+            // u(k) = u(k−1) + du(k) as a row over z = [x0, x1, xp0, xp1, u1, e1, e2]
+            let mut u_row = nalgebra::RowSVector::<f64, 7>::zeros();
+            for j in 0..2 {
+                u_row[j] = -b.cm[0] * cp[j] - b.w[j] - b.w[2] * cp[j];
+                u_row[2 + j] = b.w[j];
+            }
+            u_row[4] = 1.0;
+            u_row[5] = b.cm[1];
+            u_row[6] = b.cm[2];
+            let mut m = nalgebra::SMatrix::<f64, 7, 7>::zeros();
+            for i in 0..2 {
+                for j in 0..2 {
+                    m[(i, j)] = ap[(i, j)];
+                }
+                for j in 0..7 {
+                    m[(i, j)] += bp[i] * u_row[j];
+                }
+                m[(2 + i, i)] = 1.0;
+            }
+            m.set_row(4, &u_row);
+            m[(5, 0)] = -cp[0];
+            m[(5, 1)] = -cp[1];
+            m[(6, 5)] = 1.0;
+            max(m.complex_eigenvalues().as_slice())
+        }
     }
 }

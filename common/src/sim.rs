@@ -251,7 +251,22 @@ pub fn law_rehearse(
     law.rehearse(&measurement(scenario, k, ts, x, y));
 }
 
-/// Runs the closed loop offline for `cycles` steps from x(0) = `x0` (spec S7).
+/// The actuator limit: `u` clamped to [−limit, +limit] (N·m), and whether it was clamped.
+/// The plant applies exactly this to every torque it receives, and [`simulate_limited`] does
+/// the same, so a loop run still equals the offline run when the limit is reached.
+#[inline]
+pub fn saturate(u: f64, limit: f64) -> (f64, bool) {
+    if u > limit {
+        (limit, true)
+    } else if u < -limit {
+        (-limit, true)
+    } else {
+        (u, false)
+    }
+}
+
+/// Runs the closed loop offline for `cycles` steps from x(0) = `x0` (spec S7), without an
+/// actuator limit.
 pub fn simulate(
     plant: PlantParams,
     plant_kind: PlantKind,
@@ -260,12 +275,33 @@ pub fn simulate(
     cycles: u64,
     x0: [f64; 2],
 ) -> Vec<Record> {
+    simulate_limited(plant, plant_kind, law, scenario, cycles, x0, f64::INFINITY)
+}
+
+/// [`simulate`] with the plant's actuator limit `torque_limit` (N·m, [`saturate`]): the record's
+/// `u` is the torque applied, `du` the applied increment, as in the plant's trace.
+pub fn simulate_limited(
+    plant: PlantParams,
+    plant_kind: PlantKind,
+    law: &mut dyn ControlLaw,
+    scenario: &Scenario,
+    cycles: u64,
+    x0: [f64; 2],
+    torque_limit: f64,
+) -> Vec<Record> {
     let mut p = Plant::new(plant, plant_kind, x0);
     let mut out = Vec::with_capacity(cycles as usize);
+    let mut u_prev = 0.0;
     for k in 0..cycles {
         let x = p.state();
         let y = p.output();
-        let (r, a) = law_step(law, scenario, k, plant.ts, x, y);
+        let (r, mut a) = law_step(law, scenario, k, plant.ts, x, y);
+        let (u, clamped) = saturate(a.u, torque_limit);
+        if clamped {
+            a.du = u - u_prev;
+            a.u = u;
+        }
+        u_prev = a.u;
         out.push(Record {
             k,
             t: k as f64 * plant.ts,

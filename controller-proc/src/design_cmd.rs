@@ -97,6 +97,21 @@ impl DesignCmd {
             }
         ));
         out.push_str(&format!("ppid-eq gamma = {:.6}\n", rep.gamma_eq));
+        let laws: Vec<String> = common::LawKind::ALL
+            .iter()
+            .map(|k| {
+                let rho = rep.law_spectral_radius[k.name()];
+                format!(
+                    "{} {rho:.4} ({})",
+                    k.name(),
+                    if rho < 1.0 { "stable" } else { "NOT stable" }
+                )
+            })
+            .collect();
+        out.push_str(&format!(
+            "closed loop on the linear model, spectral radius per law: {}\n",
+            laws.join(", ")
+        ));
         out.push_str(&format!(
             "ppid-bank (M = {}): beta = [{:.6}, {:.6}, {:.6}]\n",
             rep.bank_m, rep.bank_beta[0], rep.bank_beta[1], rep.bank_beta[2]

@@ -15,19 +15,50 @@
 //! - *compute time* = time inside the law's `step` (two timestamps around it: it includes one
 //!   timestamp's cost, reported beside it as the timer overhead).
 //!
+//! # Sessions
+//! Every state sample carries the plant process's random *incarnation*. The controller serves
+//! one plant incarnation at a time, a *session*: sequence numbers are tracked, and lost samples
+//! counted, within it. A sample of another incarnation starts a new session only once the
+//! session's plant is known to have ended (its process death or exit, seen by
+//! [`runtime::liveness::PeerWatch`]) or has been silent for [`SESSION_SILENCE_PERIODS`]
+//! periods (at least 1 s); otherwise it is rejected as foreign. A new session that joins a plant
+//! already running (its first sample has seq > 0 or a non-zero applied torque) *resumes* the
+//! law from that measurement and torque ([`ControlLaw::resume`]) instead of starting from
+//! rest, so the takeover does not kick the pendulum.
+//!
+//! # Which samples are used
+//! After any stall the queue is drained and only the newest state is answered; the skipped
+//! ones are counted (`stale_skipped`). A state older than or equal to the last answered one of
+//! the session, one whose sequence number is further ahead than the time since the last one
+//! allows, one stamped in the future, or malformed, is rejected and counted by reason
+//! ([`RejectionCounts`]).
+//!
 //! A sample from a plant with another model, w0 or period than this controller's design is a
-//! configuration error: the loop stops with [`ControllerError::Mismatch`].
+//! configuration error: the controller sends the plant a refusal ([`FLAG_REFUSAL`]) saying
+//! why, and the loop stops with [`ControllerError::Mismatch`].
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use anyhow::Result;
-use common::wire::{FLAG_QP_LIMIT_HIT, StateSample, TorqueSample, WIRE_VERSION};
+use common::wire::{
+    FLAG_QP_LIMIT_HIT, FLAG_REFUSAL, Refusal, Rejection, RejectionCounts, STAMP_SLACK_NS,
+    StateSample, TorqueSample, WIRE_VERSION,
+};
 use common::{ControlLaw, ModelKind, Scenario};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
 use runtime::hist::Hist;
+use runtime::liveness::PeerEvents;
 use runtime::transport::ControllerPorts;
+
+/// A session whose plant has sent nothing for this many periods (and at least 1 s) may be
+/// replaced by a new plant incarnation even if its process was not seen to end.
+pub const SESSION_SILENCE_PERIODS: u64 = 10;
+
+/// Sequence numbers a session may advance beyond what the elapsed time explains (the plant
+/// publishes exactly one state per period; the subscriber buffer holds 128 samples).
+pub const SEQ_SLACK: u64 = runtime::transport::BUFFER as u64 + 2;
 
 /// How the controller waits for the next state sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -62,6 +93,8 @@ pub enum ControllerError {
          the same --model, --omega0 and --period-ms"
     )]
     Mismatch {
+        /// The first thing that differs (sent to the plant).
+        reason: Refusal,
         /// Plant's model name.
         plant_model: String,
         /// Plant's w0.
@@ -98,6 +131,10 @@ pub struct ControllerConfig {
     pub spin_limit_ns: u64,
     /// Values kept for the interval logs.
     pub capacity: usize,
+    /// This process's incarnation ([`runtime::liveness::new_incarnation`]).
+    pub incarnation: u64,
+    /// How long to wait for a restarted plant after the session's plant died, ns; then stop.
+    pub rejoin_timeout_ns: u64,
     /// Rehearse the law on the plant's rehearsal samples ([`ControlLaw::rehearse`]): the same
     /// computation as the coming step, state untouched, to warm caches and TLB. Skipped when
     /// the previous step took more than a quarter of the time left until the next sample.
@@ -124,6 +161,16 @@ pub struct ControllerCounters {
     /// Rehearsals on which the law was not rehearsed because its previous step took more
     /// than a quarter of the time left until the next sample.
     pub law_rehearsals_skipped: u64,
+    /// Plant incarnations served (sessions started).
+    pub sessions: u64,
+    /// Sessions that joined a running plant and resumed the law from its state and torque.
+    pub resumes: u64,
+    /// Valid states not answered because a newer one was already queued (after a stall).
+    pub stale_skipped: u64,
+    /// Plant processes found dead (killed or crashed) during the run.
+    pub plant_deaths: u64,
+    /// Rejected samples by reason (their sum is `rejected_samples`).
+    pub rejected: RejectionCounts,
 }
 
 /// How waiting for a sample ended.
@@ -157,11 +204,39 @@ pub struct ControllerLoop {
     /// Counters.
     pub counters: ControllerCounters,
     ts: f64,
-    last_seq: Option<u64>,
+    session: Option<Session>,
     last_publish_ns: Option<u64>,
     last_compute_ns: Option<u64>,
     peer_seen: bool,
-    plant_dead: Option<Arc<AtomicBool>>,
+    plant: Option<Arc<PeerEvents>>,
+    deaths_seen: u64,
+    leaves_seen: u64,
+    /// When the session's plant was found dead (waiting for a restart), ns.
+    died_at: Option<u64>,
+    end: RunEnd,
+}
+
+/// The plant incarnation being served.
+#[derive(Debug, Clone, Copy)]
+struct Session {
+    plant: u64,
+    last_seq: u64,
+    last_recv_ns: u64,
+    /// The watch's count of ended plant processes when the session started.
+    ends_at_start: u64,
+}
+
+/// Why [`ControllerLoop::run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// `cycles` samples were answered.
+    Done,
+    /// SIGINT/SIGTERM.
+    Signal,
+    /// The plant left the domain cleanly.
+    PlantLeft,
+    /// The plant died and no new plant came within the rejoin timeout.
+    PlantDied,
 }
 
 impl ControllerLoop {
@@ -194,11 +269,15 @@ impl ControllerLoop {
             hists,
             counters: ControllerCounters::default(),
             ts,
-            last_seq: None,
+            session: None,
             last_publish_ns: None,
             last_compute_ns: None,
             peer_seen: false,
-            plant_dead: None,
+            plant: None,
+            deaths_seen: 0,
+            leaves_seen: 0,
+            died_at: None,
+            end: RunEnd::Done,
         })
     }
 
@@ -207,86 +286,212 @@ impl ControllerLoop {
         &self.ports
     }
 
-    /// Answers samples until `cycles` are done, the plant leaves, or a termination request.
-    /// Returns true if it stopped on a signal.
-    pub fn run(&mut self) -> Result<bool> {
+    /// Answers samples until `cycles` are done, the plant leaves or dies for good, or a
+    /// termination request.
+    pub fn run(&mut self) -> Result<RunEnd> {
         while self.cfg.cycles == 0 || self.counters.cycles < self.cfg.cycles {
             if self.cycle()? == CycleEnd::Stop {
-                return Ok(self.ports.termination_requested());
+                if self.ports.termination_requested() {
+                    self.end = RunEnd::Signal;
+                }
+                return Ok(self.end);
             }
         }
-        Ok(false)
+        Ok(RunEnd::Done)
     }
 
-    /// Waits for one valid state sample and answers it.
+    /// Checks a real state sample against the session (nothing is committed): `Ok(true)` if it
+    /// starts a new session, `Ok(false)` if it continues the current one.
+    fn admit(&self, s: &StateSample, recv: u64) -> Result<bool, Rejection> {
+        s.validate()?;
+        if s.publish_ns > recv.saturating_add(STAMP_SLACK_NS) {
+            return Err(Rejection::FutureStamp);
+        }
+        if s.incarnation == 0 {
+            return Err(Rejection::Incarnation);
+        }
+        let Some(sess) = self.session else {
+            return Ok(true);
+        };
+        if sess.plant == s.incarnation {
+            if s.seq <= sess.last_seq {
+                return Err(Rejection::OutOfOrder);
+            }
+            let elapsed = recv.saturating_sub(sess.last_recv_ns);
+            let allowed = elapsed / self.cfg.period_ns.max(1) + SEQ_SLACK;
+            if s.seq - sess.last_seq > allowed {
+                return Err(Rejection::SequenceJump);
+            }
+            return Ok(false);
+        }
+        let ended = self
+            .plant
+            .as_ref()
+            .is_some_and(|p| p.ends() != sess.ends_at_start);
+        let silence = (SESSION_SILENCE_PERIODS * self.cfg.period_ns).max(1_000_000_000);
+        if ended || recv.saturating_sub(sess.last_recv_ns) >= silence {
+            Ok(true)
+        } else {
+            Err(Rejection::Incarnation)
+        }
+    }
+
+    #[inline]
+    fn reject(&mut self, r: Rejection) {
+        self.counters.rejected.add(r);
+        self.counters.rejected_samples += 1;
+    }
+
+    /// Waits for state samples and answers the newest valid one (see the module docs).
     pub fn cycle(&mut self) -> Result<CycleEnd> {
         loop {
-            let Some((s, recv)) = self.next_state()? else {
+            let Some(first) = self.next_state()? else {
                 return Ok(CycleEnd::Stop);
             };
-            if s.is_rehearsal() {
-                self.echo_rehearsal(&s)?;
-                continue;
+            // drain the queue: the newest real state and the newest rehearsal win
+            let mut real: Option<(StateSample, u64, bool)> = None;
+            let mut reh: Option<StateSample> = None;
+            let mut item = Some(first);
+            while let Some((s, recv)) = item {
+                if s.is_rehearsal() {
+                    if s.validate().is_ok() && reh.is_none_or(|r| s.seq >= r.seq) {
+                        reh = Some(s);
+                    }
+                } else {
+                    match self.admit(&s, recv) {
+                        Ok(new) => {
+                            let newer = real.is_none_or(|(p, _, _)| {
+                                p.incarnation != s.incarnation || s.seq > p.seq
+                            });
+                            if !newer {
+                                self.reject(Rejection::OutOfOrder);
+                            } else if real.replace((s, recv, new)).is_some() {
+                                self.counters.stale_skipped += 1;
+                            }
+                        }
+                        Err(r) => self.reject(r),
+                    }
+                }
+                item = self.ports.try_recv_state()?.map(|s| (s, now_ns()));
             }
-            if s.validate().is_err() {
-                self.counters.rejected_samples += 1;
-                continue;
+            match (real, reh) {
+                (Some((s, _, _)), Some(h)) if h.incarnation == s.incarnation && h.seq > s.seq => {
+                    // the plant has moved on to the next cycle: its state is stale
+                    self.counters.stale_skipped += 1;
+                    self.echo_rehearsal(&h)?;
+                }
+                (Some((s, recv, new)), _) => {
+                    self.answer(&s, recv, new)?;
+                    return Ok(CycleEnd::Done);
+                }
+                (None, Some(h)) => self.echo_rehearsal(&h)?,
+                (None, None) => {}
             }
-            if let Some(last) = self.last_seq
-                && s.seq <= last
-            {
-                self.counters.rejected_samples += 1;
-                continue;
-            }
-            self.check_plant(&s)?;
-            let expected = self.last_seq.map_or(0, |l| l + 1);
-            self.counters.lost_samples += s.seq.saturating_sub(expected);
-            self.last_seq = Some(s.seq);
-            self.last_publish_ns = Some(s.publish_ns);
-
-            let m = self.measurement(&s);
-            let t0 = now_ns();
-            let a = self.law.step(&m);
-            let t1 = now_ns();
-            let r = m.r;
-            let compute = t1.saturating_sub(t0);
-            let torque = TorqueSample {
-                seq: s.seq,
-                state_recv_ns: recv,
-                publish_ns: now_ns(),
-                compute_ns: compute,
-                u: a.u,
-                r,
-                du: a.du,
-                qp_sweeps: a.qp_sweeps,
-                flags: if a.qp_limit_hit { FLAG_QP_LIMIT_HIT } else { 0 },
-                layout_version: WIRE_VERSION,
-                _reserved: 0,
-            };
-            self.ports.publish_torque(&torque)?;
-            // bookkeeping after the torque is out: it is not on the round trip
-            self.hists
-                .state_latency
-                .record(recv.saturating_sub(s.publish_ns));
-            self.last_compute_ns = Some(compute);
-            // loan the next torque sample now, while idle
-            self.ports.prepare_publish()?;
-            self.hists.compute.record(compute);
-            self.hists.qp_sweeps.record(u64::from(a.qp_sweeps));
-            if a.qp_limit_hit {
-                self.counters.qp_limit_hits += 1;
-            }
-            self.counters.cycles += 1;
-            let now = now_ns();
-            for h in [
-                &mut self.hists.state_latency,
-                &mut self.hists.compute,
-                &mut self.hists.qp_sweeps,
-            ] {
-                h.tick(now);
-            }
-            return Ok(CycleEnd::Done);
         }
+    }
+
+    /// Starts a session for the plant incarnation of `s` (first sample of it).
+    fn start_session(&mut self, s: &StateSample, recv: u64) -> Result<()> {
+        if let Err(e) = self.check_plant(s) {
+            self.refuse(s, &e)?;
+            return Err(e.into());
+        }
+        let ends = self.plant.as_ref().map_or(0, |p| p.ends());
+        self.session = Some(Session {
+            plant: s.incarnation,
+            last_seq: s.seq,
+            last_recv_ns: recv,
+            ends_at_start: ends,
+        });
+        self.died_at = None;
+        self.counters.sessions += 1;
+        if s.seq > 0 || s.u_applied != 0.0 {
+            // a running plant: take over from its state and the torque it is applying
+            let m = self.measurement(s);
+            self.law.resume(&m, s.u_applied);
+            self.counters.resumes += 1;
+        } else {
+            self.law.reset();
+        }
+        Ok(())
+    }
+
+    /// Tells the plant why it is refused ([`FLAG_REFUSAL`]); best effort.
+    fn refuse(&mut self, s: &StateSample, e: &ControllerError) -> Result<()> {
+        let ControllerError::Mismatch { reason, .. } = e;
+        let t = TorqueSample {
+            seq: s.seq,
+            session: s.incarnation,
+            incarnation: self.cfg.incarnation,
+            state_recv_ns: now_ns(),
+            publish_ns: now_ns(),
+            compute_ns: self.cfg.period_ns,
+            u: self.cfg.omega0,
+            r: 0.0,
+            du: 0.0,
+            qp_sweeps: self.cfg.model.code(),
+            flags: FLAG_REFUSAL,
+            layout_version: WIRE_VERSION,
+            refusal: reason.code(),
+        };
+        self.ports.publish_torque(&t)
+    }
+
+    /// Steps the law on `s` and publishes its torque.
+    fn answer(&mut self, s: &StateSample, recv: u64, new_session: bool) -> Result<()> {
+        if new_session {
+            self.start_session(s, recv)?;
+        } else if let Some(sess) = &mut self.session {
+            self.counters.lost_samples += s.seq - sess.last_seq - 1;
+            sess.last_seq = s.seq;
+            sess.last_recv_ns = recv;
+        }
+        self.last_publish_ns = Some(s.publish_ns);
+
+        let m = self.measurement(s);
+        let t0 = now_ns();
+        let a = self.law.step(&m);
+        let t1 = now_ns();
+        let r = m.r;
+        let compute = t1.saturating_sub(t0);
+        let torque = TorqueSample {
+            seq: s.seq,
+            session: s.incarnation,
+            incarnation: self.cfg.incarnation,
+            state_recv_ns: recv,
+            publish_ns: now_ns(),
+            compute_ns: compute,
+            u: a.u,
+            r,
+            du: a.du,
+            qp_sweeps: a.qp_sweeps,
+            flags: if a.qp_limit_hit { FLAG_QP_LIMIT_HIT } else { 0 },
+            layout_version: WIRE_VERSION,
+            refusal: 0,
+        };
+        self.ports.publish_torque(&torque)?;
+        // bookkeeping after the torque is out: it is not on the round trip
+        self.hists
+            .state_latency
+            .record(recv.saturating_sub(s.publish_ns));
+        self.last_compute_ns = Some(compute);
+        // loan the next torque sample now, while idle
+        self.ports.prepare_publish()?;
+        self.hists.compute.record(compute);
+        self.hists.qp_sweeps.record(u64::from(a.qp_sweeps));
+        if a.qp_limit_hit {
+            self.counters.qp_limit_hits += 1;
+        }
+        self.counters.cycles += 1;
+        let now = now_ns();
+        for h in [
+            &mut self.hists.state_latency,
+            &mut self.hists.compute,
+            &mut self.hists.qp_sweeps,
+        ] {
+            h.tick(now);
+        }
+        Ok(())
     }
 
     /// Answers a rehearsal at once (see `FLAG_REHEARSAL`), then rehearses the law on it
@@ -296,6 +501,8 @@ impl ControllerLoop {
     fn echo_rehearsal(&mut self, s: &StateSample) -> Result<()> {
         let t = TorqueSample {
             seq: s.seq,
+            session: s.incarnation,
+            incarnation: self.cfg.incarnation,
             state_recv_ns: now_ns(),
             publish_ns: now_ns(),
             compute_ns: 0,
@@ -305,12 +512,13 @@ impl ControllerLoop {
             qp_sweeps: 0,
             flags: common::wire::FLAG_REHEARSAL,
             layout_version: WIRE_VERSION,
-            _reserved: 0,
+            refusal: 0,
         };
         self.ports.publish_torque(&t)?;
         self.ports.prepare_publish()?;
         self.counters.rehearsals += 1;
-        if self.cfg.law_rehearsal {
+        let same_session = self.session.is_some_and(|x| x.plant == s.incarnation);
+        if self.cfg.law_rehearsal && same_session {
             let fits = match (self.last_publish_ns, self.last_compute_ns) {
                 (Some(last), Some(c)) => {
                     let due = last.saturating_add(self.cfg.period_ns);
@@ -343,13 +551,17 @@ impl ControllerLoop {
     }
 
     fn check_plant(&self, s: &StateSample) -> Result<(), ControllerError> {
-        let ok = s.model == self.cfg.model.code()
-            && s.period_ns == self.cfg.period_ns
-            && s.omega0 == self.cfg.omega0;
-        if ok {
+        let reason = if s.model != self.cfg.model.code() {
+            Refusal::Model
+        } else if s.omega0 != self.cfg.omega0 {
+            Refusal::Omega0
+        } else if s.period_ns != self.cfg.period_ns {
+            Refusal::Period
+        } else {
             return Ok(());
-        }
+        };
         Err(ControllerError::Mismatch {
+            reason,
             plant_model: ModelKind::from_code(s.model)
                 .map_or_else(|| format!("#{}", s.model), |m| m.name().to_string()),
             plant_w0: s.omega0,
@@ -425,30 +637,52 @@ impl ControllerLoop {
         }
     }
 
-    /// Stops the loop when `flag` becomes true: the flag of a [`runtime::transport::PeerWatch`]
-    /// that looks for the plant's dead node (a plant killed or crashed leaves its ports
-    /// registered, so `peer_connected` alone cannot tell).
-    pub fn watch_plant(&mut self, flag: Arc<AtomicBool>) {
-        self.plant_dead = Some(flag);
+    /// Gives the loop the plant's liveness counters ([`runtime::liveness::PeerWatch`]).
+    pub fn watch_plant(&mut self, events: Arc<PeerEvents>) {
+        self.plant = Some(events);
     }
 
-    /// True once the plant's process was found dead ([`ControllerLoop::watch_plant`]).
+    /// True if the run ended because the plant died and no new plant came.
     pub fn plant_died(&self) -> bool {
-        self.plant_dead
-            .as_ref()
-            .is_some_and(|f| f.load(Ordering::Relaxed))
+        self.end == RunEnd::PlantDied
     }
 
-    /// True once the plant, after having been connected, has disconnected or died.
+    /// Whether to stop waiting for samples: the plant left cleanly, or it died and no new
+    /// plant came within the rejoin timeout. A dead plant is waited for: a restarted one is a
+    /// new session. Two relaxed atomic loads and a shared-memory counter: no system call.
     fn plant_gone(&mut self) -> bool {
-        if self.plant_died() {
-            return true;
+        if let Some(ev) = &self.plant {
+            let deaths = ev.deaths.load(Ordering::Acquire);
+            let leaves = ev.leaves.load(Ordering::Acquire);
+            if deaths > self.deaths_seen {
+                self.counters.plant_deaths += deaths - self.deaths_seen;
+                self.deaths_seen = deaths;
+                self.died_at = Some(now_ns());
+            }
+            if leaves > self.leaves_seen {
+                self.leaves_seen = leaves;
+                if self.died_at.is_none() {
+                    self.end = RunEnd::PlantLeft;
+                    return true;
+                }
+            }
         }
-        let connected = self.ports.peer_connected();
-        if connected {
+        if let Some(t) = self.died_at {
+            if now_ns().saturating_sub(t) >= self.cfg.rejoin_timeout_ns {
+                self.end = RunEnd::PlantDied;
+                return true;
+            }
+            return false;
+        }
+        let publishing = self.ports.peer_publishing();
+        if publishing {
             self.peer_seen = true;
         }
-        self.peer_seen && !connected
+        if self.peer_seen && !publishing {
+            self.end = RunEnd::PlantLeft;
+            return true;
+        }
+        false
     }
 
     /// Marks the plant as seen (call after `wait_for_peer` succeeded).

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use common::laws;
 use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
-use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError};
+use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError, bounded};
 use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms, write_json};
 
 /// Flags of `run`.
@@ -51,9 +51,14 @@ pub struct RunCmd {
     /// Directory for the results (created if needed); give the plant the same one.
     #[arg(long, default_value = "runs/last")]
     out: PathBuf,
-    /// Seconds to wait for the plant to connect.
+    /// Seconds to wait for the plant to connect (0 < s <= 86400).
     #[arg(long, default_value_t = 30.0)]
     peer_timeout_s: f64,
+    /// Seconds to wait for a restarted plant after the plant died (killed or crashed); a new
+    /// plant incarnation within this time is served as a new session, else the controller
+    /// exits with status 1 (0 < s <= 86400).
+    #[arg(long, default_value_t = 5.0)]
+    rejoin_timeout_s: f64,
     /// With --cycles 0: values kept for the interval logs.
     #[arg(long, default_value_t = 1_000_000)]
     capacity: usize,
@@ -80,25 +85,51 @@ impl RunCmd {
         self.rt.validate()?;
         let period_ms = self.design.model.period_ms;
         let period_ns = (period_ms * 1e6).round() as u64;
+        let period_us = period_ns as f64 / 1e3;
         let margin = match self.hybrid_margin_us {
-            Some(v) => us("hybrid-margin-us", v)?,
+            Some(v) => us(
+                "hybrid-margin-us",
+                bounded(
+                    "hybrid-margin-us",
+                    v,
+                    0.0,
+                    period_us,
+                    "µs (at most the period)",
+                )?,
+            )?,
             None => (period_ns / 5).min(800_000),
         };
-        let spin = us("spin-limit-us", self.spin_limit_us)?;
-        if !(self.peer_timeout_s.is_finite() && self.peer_timeout_s > 0.0) {
-            return Err(UsageError(format!(
-                "--peer-timeout-s {}: must be > 0",
-                self.peer_timeout_s
-            ))
-            .into());
-        }
+        let spin = us(
+            "spin-limit-us",
+            bounded(
+                "spin-limit-us",
+                self.spin_limit_us,
+                0.0,
+                period_us,
+                "µs (at most the period)",
+            )?,
+        )?;
+        bounded("peer-timeout-s", self.peer_timeout_s, 1e-3, 86_400.0, "s")?;
+        bounded(
+            "rejoin-timeout-s",
+            self.rejoin_timeout_s,
+            1e-3,
+            86_400.0,
+            "s",
+        )?;
+        let radius = self.design.check_stable(kind, &d)?;
         let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
         prepare_out_dir(&self.out).map_err(|e| UsageError(format!("{e:#}")))?;
         let capacity = if self.cycles > 0 {
-            self.cycles as usize
+            self.cycles
         } else {
-            self.capacity.max(1)
+            self.capacity.max(1) as u64
         };
+        runtime::cli::check_run_memory(
+            runtime::cli::run_memory_bytes(capacity, 0, 3, period_ns),
+            self.cycles,
+        )?;
+        let capacity = capacity as usize;
         let lc = ControllerConfig {
             model: d.params.plant.model,
             omega0: d.params.plant.omega0,
@@ -109,6 +140,8 @@ impl RunCmd {
             hybrid_margin_ns: margin,
             spin_limit_ns: spin,
             capacity,
+            incarnation: runtime::liveness::new_incarnation(),
+            rejoin_timeout_ns: (self.rejoin_timeout_s * 1e9) as u64,
             law_rehearsal: !self.no_law_rehearsal,
         };
         if self.check {
@@ -147,17 +180,13 @@ impl RunCmd {
         if !interrupted {
             lp.peer_seen();
             lp.ports().warm_up()?;
-            let w = runtime::transport::PeerWatch::start(
-                &self.rt.domain,
-                "plant",
-                Duration::from_millis(500),
-            )?;
-            lp.watch_plant(w.flag());
+            let w = runtime::liveness::PeerWatch::start(&self.rt.domain, "plant")?;
+            lp.watch_plant(w.events());
             watch = Some(w);
             runtime::rtalloc::enable_pool_for_this_thread();
             time = LoopTime::start("controller");
             match lp.run() {
-                Ok(i) => interrupted = i,
+                Ok(end) => interrupted = end == controller_proc::RunEnd::Signal,
                 Err(e) => loop_error = Some(e),
             }
             time.stop();
@@ -165,11 +194,15 @@ impl RunCmd {
             lp.close();
         }
 
-        let plant_died = watch.take().is_some_and(|w| w.peer_died());
-        if plant_died {
-            // what the dead plant left in the domain
-            let _ = lp.ports().cleanup_dead_nodes();
+        if loop_error.as_ref().is_some_and(|e| {
+            e.downcast_ref::<controller_proc::ControllerError>()
+                .is_some()
+        }) {
+            // the refusal was sent to the plant: keep the ports a moment so it arrives
+            std::thread::sleep(Duration::from_nanos(period_ns.min(200_000_000)));
         }
+        drop(watch.take());
+        let plant_died = lp.plant_died();
 
         // results, off the real-time path (also after a fatal loop error: nothing is lost)
         let out = &self.out;
@@ -192,6 +225,10 @@ impl RunCmd {
                 ("rehearsals", c.rehearsals),
                 ("law_rehearsals", c.law_rehearsals),
                 ("law_rehearsals_skipped", c.law_rehearsals_skipped),
+                ("sessions", c.sessions),
+                ("resumes", c.resumes),
+                ("stale_skipped", c.stale_skipped),
+                ("plant_deaths", c.plant_deaths),
             ],
             &[&lp.hists.state_latency, &lp.hists.compute],
             time,
@@ -210,15 +247,24 @@ impl RunCmd {
                 "limits": cfg.limits,
                 "qp": { "sweeps": qp_sweeps, "limit_hits": c.qp_limit_hits, "max_iter": cfg.qp.max_iter, "tol": cfg.qp.tol },
                 "error": loop_error.as_ref().map(|e| format!("{e:#}")),
+                "rejected": c.rejected,
+                "incarnation": format!("{:016x}", lp.config().incarnation),
+                "closed_loop_spectral_radius": radius,
+                "allow_unstable": self.design.allow_unstable,
+                "sessions": c.sessions,
+                "stale_skipped": c.stale_skipped,
                 "plant_died": plant_died,
             }),
         );
         write_json(&out.join("controller.json"), &report)?;
         eprintln!(
-            "controller-proc: {} samples answered, {} lost, {} rejected{}; results in {}",
+            "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped{}; results in {}",
             c.cycles,
+            c.sessions,
+            if c.sessions == 1 { "" } else { "s" },
             c.lost_samples,
             c.rejected_samples,
+            c.stale_skipped,
             if interrupted { " (interrupted)" } else { "" },
             out.display()
         );
@@ -227,8 +273,9 @@ impl RunCmd {
         }
         if plant_died {
             anyhow::bail!(
-                "the plant process died after {} samples (its iceoryx2 node is dead: killed or crashed); its resources were cleaned up and the results are in {}",
+                "the plant process died after {} samples (its iceoryx2 node is dead: killed or crashed) and no new plant came within --rejoin-timeout-s {}; its resources were cleaned up and the results are in {}",
                 c.cycles,
+                self.rejoin_timeout_s,
                 out.display()
             );
         }

@@ -4,7 +4,7 @@ use std::io::Write;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use common::sim::{CSV_HEADER, csv_row, simulate};
+use common::sim::{CSV_HEADER, csv_row, simulate_limited};
 use common::{Metrics, laws};
 
 use runtime::cli::UsageError;
@@ -27,6 +27,11 @@ pub struct SimulateCmd {
     /// Write the per-step trace as CSV to FILE, or to stdout with "-".
     #[arg(long, value_name = "FILE|-")]
     csv: Option<String>,
+    /// Actuator limit of the simulated plant, N·m: every torque is clamped to ±this before it
+    /// is applied, as `plant-proc --torque-limit` does (same default), so a loop run equals
+    /// this simulation also when the limit is reached.
+    #[arg(long, default_value_t = runtime::cli::DEFAULT_TORQUE_LIMIT)]
+    torque_limit: f64,
     /// Print the metrics as one JSON object on stdout (after the CSV, if that goes to stdout).
     #[arg(long)]
     json: bool,
@@ -58,14 +63,16 @@ impl SimulateCmd {
         if self.cycles == 0 {
             return Err(UsageError("--cycles 0: simulate needs at least one cycle".into()).into());
         }
+        let limit = runtime::cli::torque_limit(self.torque_limit)?;
         let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
-        let records = simulate(
+        let records = simulate_limited(
             d.params.plant,
             self.initial.plant.into(),
             law.as_mut(),
             &scenario,
             self.cycles,
             x0,
+            limit,
         );
         let metrics = Metrics::from_records(&records, d.params.plant.ts);
         if let Some(dest) = &self.csv {

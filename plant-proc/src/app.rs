@@ -10,8 +10,11 @@ use anyhow::{Context, Result};
 use clap::Parser;
 use common::Metrics;
 use plant_proc::probe::Probe;
-use plant_proc::{PlantConfig, PlantLoop, Progress, SafeTorque, trace_csv};
-use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError};
+use plant_proc::{
+    LossCause, OnLoss, PlantConfig, PlantLoop, Progress, SafeTorque, event_kind, trace_csv,
+};
+use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError, bounded};
+use runtime::events::EventRing;
 use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms, write_json};
 
 /// The plant of pendulum-rt: simulates the pendulum on an absolute-time schedule, publishes
@@ -37,9 +40,28 @@ pub struct Cli {
     /// How long after publishing state k to wait for torque k, ms (default: half the period).
     #[arg(long)]
     torque_deadline_ms: Option<f64>,
-    /// Torque applied on a missed deadline: hold the last torque, or zero.
+    /// Torque applied on a missed deadline while the controller is not (yet) lost: hold the
+    /// last torque, or zero.
     #[arg(long, value_enum, default_value = "hold")]
     safe_torque: SafeTorque,
+    /// Declare the controller lost after this many ms without an accepted torque (it is also
+    /// declared lost at once, on the next miss, when its torque publisher is gone or when it
+    /// refused this plant). Default: 3 periods, at least 50 ms (this VM's hypervisor pauses a
+    /// vCPU for up to ~25 ms now and then).
+    #[arg(long)]
+    controller_loss_ms: Option<f64>,
+    /// The safe state once the controller is lost: zero (safe torque off), hold (keep the
+    /// last torque), ramp (the last torque ramped to zero over --ramp-ms: safe stop 1). The
+    /// plant keeps publishing its state so that a new controller can take over.
+    #[arg(long, value_enum, default_value = "hold")]
+    on_loss: OnLoss,
+    /// --on-loss ramp: ms to bring the torque to zero.
+    #[arg(long, default_value_t = 500.0)]
+    ramp_ms: f64,
+    /// Actuator limit, N·m: every torque is clamped to ±this before it is applied, and clamped
+    /// cycles are counted. The default is above every law's peak in the paper's scenarios.
+    #[arg(long, default_value_t = runtime::cli::DEFAULT_TORQUE_LIMIT)]
+    torque_limit: f64,
     /// Poll for the torque this long (µs) before blocking on its event.
     #[arg(long, default_value_t = 1000.0)]
     torque_spin_us: f64,
@@ -80,6 +102,8 @@ fn ms_to_ns(flag: &str, ms: f64) -> Result<u64, UsageError> {
 
 fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
     let plant = cli.model.plant()?;
+    let torque_limit = runtime::cli::torque_limit(cli.torque_limit)?;
+    let ramp_ms = bounded("ramp-ms", cli.ramp_ms, 0.0, 3_600_000.0, "ms")?;
     let x0 = cli.initial.x0()?;
     cli.rt.validate()?;
     let period_ns = ms_to_ns("period-ms", cli.model.period_ms)?;
@@ -94,28 +118,28 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
             cli.model.period_ms
         )));
     }
-    if !(cli.torque_spin_us.is_finite() && cli.torque_spin_us >= 0.0) {
+    bounded(
+        "torque-spin-us",
+        cli.torque_spin_us,
+        0.0,
+        period_ns as f64 / 1e3,
+        "µs (at most the period)",
+    )?;
+    bounded("peer-timeout-s", cli.peer_timeout_s, 1e-3, 86_400.0, "s")?;
+    bounded("start-delay-ms", cli.start_delay_ms, 0.0, 60_000.0, "ms")?;
+    bounded("progress-s", cli.progress_s, 0.0, 86_400.0, "s")?;
+    let controller_loss_ns = match cli.controller_loss_ms {
+        Some(ms) => {
+            let max = 1000.0 * 86_400.0;
+            (bounded("controller-loss-ms", ms, 0.0, max, "ms")? * 1e6).round() as u64
+        }
+        None => (3 * period_ns).max(50_000_000),
+    };
+    if controller_loss_ns < torque_deadline_ns {
         return Err(UsageError(format!(
-            "--torque-spin-us {}: must be >= 0",
-            cli.torque_spin_us
-        )));
-    }
-    if !(cli.peer_timeout_s.is_finite() && cli.peer_timeout_s > 0.0) {
-        return Err(UsageError(format!(
-            "--peer-timeout-s {}: must be > 0",
-            cli.peer_timeout_s
-        )));
-    }
-    if !(cli.start_delay_ms.is_finite() && cli.start_delay_ms >= 0.0) {
-        return Err(UsageError(format!(
-            "--start-delay-ms {}: must be >= 0",
-            cli.start_delay_ms
-        )));
-    }
-    if !(cli.progress_s.is_finite() && cli.progress_s >= 0.0) {
-        return Err(UsageError(format!(
-            "--progress-s {}: must be >= 0",
-            cli.progress_s
+            "--controller-loss-ms {}: must be at least the torque deadline ({} ms)",
+            controller_loss_ns as f64 / 1e6,
+            torque_deadline_ns as f64 / 1e6
         )));
     }
     let rehearsal_ns = match cli.rehearsal_us {
@@ -132,10 +156,17 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
         Some(us) => (us * 1e3) as u64,
     };
     let capacity = if cli.cycles > 0 {
-        cli.cycles as usize
+        cli.cycles
     } else {
-        cli.capacity.max(1)
+        cli.capacity.max(1) as u64
     };
+    // the trace, the four loop histograms and the probe's
+    let row = std::mem::size_of::<plant_proc::TraceRow>() as u64;
+    runtime::cli::check_run_memory(
+        runtime::cli::run_memory_bytes(capacity, row, 5, period_ns),
+        cli.cycles,
+    )?;
+    let capacity = capacity as usize;
     Ok(PlantConfig {
         plant,
         kind: cli.initial.plant.into(),
@@ -146,6 +177,11 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
         safe_torque: cli.safe_torque,
         torque_spin_ns: (cli.torque_spin_us * 1e3) as u64,
         rehearsal_ns,
+        torque_limit,
+        controller_loss_ns,
+        on_loss: cli.on_loss,
+        ramp_ns: (ramp_ms * 1e6).round() as u64,
+        incarnation: runtime::liveness::new_incarnation(),
         capacity,
     })
 }
@@ -179,15 +215,79 @@ fn progress_thread(p: Arc<Progress>, every_s: f64, total: u64, done: Arc<AtomicB
         });
 }
 
-/// Runs the plant for the parsed command line.
-pub fn run(cli: Cli) -> Result<()> {
+/// Prints the loop's supervision events as they happen (a normal thread: the loop never
+/// prints). Stops when `done` is set, after a last drain.
+fn event_printer(
+    ring: Arc<EventRing>,
+    period_ns: u64,
+    t0: Arc<std::sync::atomic::AtomicU64>,
+    done: Arc<AtomicBool>,
+    cfg_line: String,
+) -> std::thread::JoinHandle<()> {
+    std::thread::Builder::new()
+        .name("events".into())
+        .spawn(move || {
+            let _ = runtime::rt::block_termination_signals();
+            let _ = runtime::rt::make_this_thread_normal();
+            let mut seen = 0;
+            loop {
+                let last = done.load(Ordering::Acquire);
+                let t0 = t0.load(Ordering::Relaxed);
+                let missed = ring.drain(&mut seen, |e| {
+                    let t = |ns: u64| ns.saturating_sub(t0) as f64 / 1e9;
+                    match e.kind {
+                        event_kind::LOSS => {
+                            let cause = LossCause::from_code(e.c & 0xff).map_or("?", |c| c.what());
+                            eprintln!(
+                                "plant-proc: warning: controller lost at cycle {} (t = {:.3} s): {cause}; {:.1} ms since the last accepted torque; applying the safe state: {cfg_line}",
+                                e.a,
+                                t(e.b),
+                                (e.c >> 8) as f64 / 1e3
+                            );
+                        }
+                        event_kind::TAKEOVER => eprintln!(
+                            "plant-proc: a controller took over at cycle {} (t = {:.3} s); torque step {:.4} N·m",
+                            e.a,
+                            t(e.b),
+                            f64::from_bits(e.c)
+                        ),
+                        event_kind::REFUSAL => {
+                            let reason = common::wire::Refusal::from_code((e.a & 0xffff_ffff) as u32);
+                            let model = common::ModelKind::from_code((e.a >> 32) as u32)
+                                .map_or("?", |m| m.name());
+                            eprintln!(
+                                "plant-proc: the controller refused this plant ({} differs): it was designed for model {model}, w0 = {} rad/s, period {} ms; this plant runs period {} ms; start both with the same --model, --omega0 and --period-ms",
+                                reason.map_or("its design", |r| r.what()),
+                                f64::from_bits(e.c),
+                                e.b as f64 / 1e6,
+                                period_ns as f64 / 1e6
+                            );
+                        }
+                        _ => {}
+                    }
+                });
+                if missed > 0 {
+                    eprintln!("plant-proc: {missed} supervision events not shown (see plant.json)");
+                }
+                if last {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        })
+        .expect("spawning the event printer")
+}
+
+/// Runs the plant for the parsed command line. `Ok(true)`: the run ended with the controller
+/// lost (exit status 3).
+pub fn run(cli: Cli) -> Result<bool> {
     // from here on SIGINT/SIGTERM only set a flag: the run stops cleanly at any moment
     runtime::transport::install_termination_handler()?;
     // everything the user can get wrong is checked before shared memory is touched
     let cfg = config(&cli)?;
     prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;
     if cli.check {
-        return Ok(());
+        return Ok(false);
     }
 
     let mut facts = runtime::report::rt_startup("plant", &cli.rt.request());
@@ -195,7 +295,21 @@ pub fn run(cli: Cli) -> Result<()> {
         .with_context(|| format!("opening the plant's ports in domain {:?}", cli.rt.domain))?;
     let cleaned = ports.startup_cleanup();
     let progress = Arc::new(Progress::default());
-    let mut lp = PlantLoop::new(cfg.clone(), ports, Arc::clone(&progress))?;
+    let ring = Arc::new(EventRing::default());
+    let mut lp = PlantLoop::new(cfg.clone(), ports, Arc::clone(&progress), Arc::clone(&ring))?;
+    let t0_shared = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let on_loss_line = match cfg.on_loss {
+        OnLoss::Ramp => format!("ramp to zero over {} ms (--on-loss ramp)", cli.ramp_ms),
+        other => format!("{} (--on-loss {})", other.name(), other.name()),
+    };
+    let printer_done = Arc::new(AtomicBool::new(false));
+    let printer = event_printer(
+        Arc::clone(&ring),
+        cfg.period_ns,
+        Arc::clone(&t0_shared),
+        Arc::clone(&printer_done),
+        on_loss_line,
+    );
     let mut interrupted = runtime::report::await_peer(
         &mut facts,
         cleaned,
@@ -210,14 +324,13 @@ pub fn run(cli: Cli) -> Result<()> {
     let mut time = LoopTime::default();
     let mut watch = None;
     if !interrupted {
-        // a killed controller leaves its ports registered: watch for its dead node (the plant
-        // keeps running on the safe torque, as a real plant would; the report says why)
-        watch = Some(runtime::transport::PeerWatch::start(
-            &cli.rt.domain,
-            "controller",
-            std::time::Duration::from_millis(500),
-        )?);
+        // the controller's end (exit or death) is signalled by the kernel to the watch, which
+        // also removes a dead controller's ports; the loop sees them gone at its next miss
+        let w = runtime::liveness::PeerWatch::start(&cli.rt.domain, "controller")?;
+        lp.watch_controller(w.events());
+        watch = Some(w);
         let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
+        t0_shared.store(t0, Ordering::Relaxed);
         lp.ports().warm_up()?;
         lp.start_at(t0)?;
         if !cli.no_probe {
@@ -245,10 +358,10 @@ pub fn run(cli: Cli) -> Result<()> {
         lp.close();
     }
     done.store(true, Ordering::Relaxed);
+    printer_done.store(true, Ordering::Release);
+    let _ = printer.join();
     let controller_died = watch.take().is_some_and(|w| w.peer_died());
-    if controller_died {
-        let _ = lp.ports().cleanup_dead_nodes();
-    }
+    let ended_lost = lp.controller_lost();
     let probe = probe.and_then(Probe::finish);
 
     // results, off the real-time path
@@ -276,6 +389,12 @@ pub fn run(cli: Cli) -> Result<()> {
             ("trace_rows_dropped", c.trace_rows_dropped),
             ("rehearsals", c.rehearsals),
             ("rehearsals_unanswered", c.rehearsals_unanswered),
+            ("controller_losses", c.controller_losses),
+            ("takeovers", c.takeovers),
+            ("safe_state_cycles", c.safe_state_cycles),
+            ("saturated_cycles", c.saturated_cycles),
+            ("refusals", c.refusals),
+            ("events_dropped", c.events_dropped),
         ],
         &hists,
         time,
@@ -292,23 +411,45 @@ pub fn run(cli: Cli) -> Result<()> {
             "metrics": metrics,
             "probe_rt": probe.as_ref().map(|(_, g)| g),
             "controller_died": controller_died,
+            "incarnation": format!("{:016x}", cfg.incarnation),
+            "rejected": c.rejected,
+            "supervisor": {
+                "controller_losses": c.controller_losses,
+                "takeovers": c.takeovers,
+                "takeover_torque_step_max": lp.takeover_step_max,
+                "loss_detect_ms_max": lp.loss_detect_ns_max as f64 / 1e6,
+                "safe_state_cycles": c.safe_state_cycles,
+                "saturated_cycles": c.saturated_cycles,
+                "torque_limit": cfg.torque_limit,
+                "on_loss": cfg.on_loss,
+                "controller_loss_ms": cfg.controller_loss_ns as f64 / 1e6,
+                "ramp_ms": cfg.ramp_ns as f64 / 1e6,
+                "ended_lost": ended_lost,
+                "refusals": c.refusals,
+                "events": lp.events,
+            },
         }),
     );
     write_json(&out.join("plant.json"), &report)?;
-    if controller_died {
+    if ended_lost {
         eprintln!(
-            "plant-proc: warning: the controller process died during the run (its iceoryx2 node is dead: killed or crashed); every cycle after that applied the safe torque and counts as a deadline miss"
+            "plant-proc: warning: the run ended with the controller lost: {} cycles applied the safe state ({}); exit status 3",
+            c.safe_state_cycles,
+            cfg.on_loss.name()
         );
     }
     eprintln!(
-        "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns{}; results in {}",
+        "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns, {} controller losses, {} takeovers, {} saturated{}; results in {}",
         c.cycles,
         c.deadline_misses,
         c.lost_samples,
         c.rejected_samples,
         c.overruns,
+        c.controller_losses,
+        c.takeovers,
+        c.saturated_cycles,
         if interrupted { " (interrupted)" } else { "" },
         out.display()
     );
-    Ok(())
+    Ok(ended_lost)
 }

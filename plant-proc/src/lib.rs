@@ -9,8 +9,29 @@
 //!    block on the torque event (hrtimer-precise timeout). Torques for earlier cycles are counted
 //!    as late and discarded; malformed ones as rejected. Record *torque latency* = receive −
 //!    controller's publish stamp and *round trip* = receive − state publish.
-//! 4. On a miss apply the safe torque (`hold`: the last applied torque; `zero`) and count it.
-//! 5. Log the trace row and advance the plant one period with the torque held.
+//! 4. On a miss apply the safe torque (`hold`: the last applied torque; `zero`) and count it,
+//!    unless the controller is now *lost* (below).
+//! 5. Clamp the torque to the actuator limit (`torque_limit`, counted when it bites), log the
+//!    trace row and advance the plant one period with the torque held.
+//!
+//! # Supervision
+//! The plant declares its controller *lost* when no torque has been accepted for
+//! `controller_loss_ns`, or at once on a miss when the controller's torque publisher is gone
+//! (it exited, or it was killed and [`runtime::liveness::PeerWatch`] removed its dead node), or
+//! when the controller refused this plant ([`common::wire::FLAG_REFUSAL`]). From then on it
+//! applies the safe state [`OnLoss`] (`zero`: safe torque off; `hold`; `ramp`: the last torque
+//! ramped to zero over `ramp_ns`, a safe stop 1) and keeps publishing its state, so that a new
+//! controller can take over: the first accepted torque of a controller ends the loss (a
+//! *takeover*; its step against the torque being applied is recorded). Short gaps below the
+//! loss time apply `--safe-torque` as before. The loop never prints: it hands each event to a
+//! printer thread through a lock-free [`runtime::events::EventRing`] and keeps it in
+//! [`PlantLoop::events`] for the report.
+//!
+//! # Sessions
+//! Every state sample carries this process's random incarnation and the torque applied over
+//! the previous period. Torques must answer this incarnation; a torque from another controller
+//! incarnation than the current one is accepted only once the current one is lost or gone
+//! (a takeover), else rejected. Lost torques are counted within one controller's session.
 //!
 //! # Overruns
 //! If a cycle starts a whole period or more after its scheduled time (wake lateness ≥ P), it is
@@ -27,9 +48,13 @@ use std::time::Duration;
 
 use anyhow::Result;
 use common::sim::Record;
-use common::wire::{StateSample, TorqueSample, WIRE_VERSION};
+use common::wire::{
+    FLAG_REFUSAL, Rejection, RejectionCounts, STAMP_SLACK_NS, StateSample, TorqueSample,
+    WIRE_VERSION,
+};
 use common::{Plant, PlantKind, PlantParams};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
+use runtime::events::{EventRing, RawEvent};
 use runtime::hist::Hist;
 use runtime::transport::PlantPorts;
 
@@ -42,6 +67,161 @@ pub enum SafeTorque {
     /// Apply zero torque.
     Zero,
 }
+
+/// The safe state once the controller is lost (IEC 61800-5-2 vocabulary).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OnLoss {
+    /// Zero torque at once (safe torque off, STO).
+    Zero,
+    /// Keep applying the last torque (a pendulum held where it was, for a new controller).
+    Hold,
+    /// Ramp the last torque linearly to zero over `--ramp-ms`, then zero (safe stop 1, SS1).
+    Ramp,
+}
+
+impl OnLoss {
+    /// CLI name.
+    pub fn name(self) -> &'static str {
+        match self {
+            OnLoss::Zero => "zero",
+            OnLoss::Hold => "hold",
+            OnLoss::Ramp => "ramp",
+        }
+    }
+}
+
+/// Why the controller was declared lost.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LossCause {
+    /// No accepted torque for the loss time.
+    Timeout,
+    /// Its torque publisher is gone (it exited, or died and was cleaned up).
+    Gone,
+    /// It refused this plant.
+    Refused,
+}
+
+impl LossCause {
+    fn code(self) -> u64 {
+        match self {
+            LossCause::Timeout => 1,
+            LossCause::Gone => 2,
+            LossCause::Refused => 3,
+        }
+    }
+
+    /// From [`LossCause::code`].
+    pub fn from_code(c: u64) -> Option<Self> {
+        match c {
+            1 => Some(LossCause::Timeout),
+            2 => Some(LossCause::Gone),
+            3 => Some(LossCause::Refused),
+            _ => None,
+        }
+    }
+
+    /// In words.
+    pub fn what(self) -> &'static str {
+        match self {
+            LossCause::Timeout => "no accepted torque for the loss time",
+            LossCause::Gone => "its torque publisher is gone (it exited or was killed)",
+            LossCause::Refused => "it refused this plant",
+        }
+    }
+}
+
+/// A supervision event, kept for the report and handed to the printer thread.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(tag = "event", rename_all = "kebab-case")]
+pub enum SupervisorEvent {
+    /// The controller was declared lost at cycle `k`.
+    Loss {
+        /// Cycle.
+        k: u64,
+        /// CLOCK_MONOTONIC time of the declaration, ns.
+        t_ns: u64,
+        /// Why.
+        cause: LossCause,
+        /// Time since the last accepted torque was received, ns.
+        since_accept_ns: u64,
+    },
+    /// A controller took over at cycle `k`.
+    Takeover {
+        /// Cycle.
+        k: u64,
+        /// CLOCK_MONOTONIC time, ns.
+        t_ns: u64,
+        /// |first applied torque − torque applied in the cycle before|, N·m.
+        step: f64,
+        /// The controller's incarnation.
+        incarnation: u64,
+    },
+    /// The controller refused this plant.
+    Refusal {
+        /// Cycle.
+        k: u64,
+        /// [`common::wire::Refusal::code`].
+        reason: u32,
+        /// The controller's model code.
+        model: u32,
+        /// The controller's period, ns.
+        period_ns: u64,
+        /// The controller's w0.
+        omega0: f64,
+    },
+}
+
+/// Event kinds on the [`EventRing`].
+pub mod event_kind {
+    /// [`super::SupervisorEvent::Loss`]: a = k, b = t_ns, c = cause | since_accept_µs << 8.
+    pub const LOSS: u64 = 1;
+    /// [`super::SupervisorEvent::Takeover`]: a = k, b = t_ns, c = step.to_bits().
+    pub const TAKEOVER: u64 = 2;
+    /// [`super::SupervisorEvent::Refusal`]: a = reason | model << 32, b = period_ns,
+    /// c = omega0.to_bits().
+    pub const REFUSAL: u64 = 3;
+}
+
+impl SupervisorEvent {
+    fn raw(&self) -> RawEvent {
+        match *self {
+            SupervisorEvent::Loss {
+                k,
+                t_ns,
+                cause,
+                since_accept_ns,
+            } => RawEvent {
+                kind: event_kind::LOSS,
+                a: k,
+                b: t_ns,
+                c: cause.code() | ((since_accept_ns / 1000) << 8),
+            },
+            SupervisorEvent::Takeover { k, t_ns, step, .. } => RawEvent {
+                kind: event_kind::TAKEOVER,
+                a: k,
+                b: t_ns,
+                c: step.to_bits(),
+            },
+            SupervisorEvent::Refusal {
+                reason,
+                model,
+                period_ns,
+                omega0,
+                ..
+            } => RawEvent {
+                kind: event_kind::REFUSAL,
+                a: u64::from(reason) | (u64::from(model) << 32),
+                b: period_ns,
+                c: omega0.to_bits(),
+            },
+        }
+    }
+}
+
+/// Supervision events kept for the report (the rest is counted in `events_dropped`).
+pub const MAX_EVENTS: usize = 1024;
 
 /// Everything the loop needs, validated by the caller.
 #[derive(Debug, Clone)]
@@ -66,6 +246,16 @@ pub struct PlantConfig {
     /// with the controller (see [`common::wire::FLAG_REHEARSAL`]), then publish the real state
     /// at the scheduled instant. Must be well below the period.
     pub rehearsal_ns: u64,
+    /// Actuator limit, N·m: every applied torque is clamped to ±this.
+    pub torque_limit: f64,
+    /// Declare the controller lost after this long without an accepted torque, ns.
+    pub controller_loss_ns: u64,
+    /// The safe state once the controller is lost.
+    pub on_loss: OnLoss,
+    /// `ramp`: time to bring the torque to zero, ns.
+    pub ramp_ns: u64,
+    /// This process's incarnation ([`runtime::liveness::new_incarnation`]).
+    pub incarnation: u64,
     /// Trace rows and histogram raw values kept (for `cycles = 0`, the bound of the run's
     /// trace; rows beyond are counted in `trace_rows_dropped`).
     pub capacity: usize,
@@ -78,10 +268,15 @@ pub struct TraceRow {
     pub rec: Record,
     /// The torque missed its deadline and the safe torque was applied.
     pub miss: bool,
+    /// The controller was lost: the safe state was applied.
+    pub lost: bool,
+    /// The torque was clamped to the actuator limit.
+    pub saturated: bool,
 }
 
 /// Header of `trace.csv`.
-pub const TRACE_HEADER: &str = "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss";
+pub const TRACE_HEADER: &str =
+    "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss,lost,saturated";
 
 /// Live counters another thread may read (progress display); relaxed atomics, no lock.
 #[derive(Debug, Default)]
@@ -115,6 +310,20 @@ pub struct PlantCounters {
     pub rehearsals: u64,
     /// Rehearsals whose echo did not come back before the cycle's instant.
     pub rehearsals_unanswered: u64,
+    /// Times the controller was declared lost.
+    pub controller_losses: u64,
+    /// Times a controller took over (after a loss, or replacing a vanished one).
+    pub takeovers: u64,
+    /// Cycles that applied the safe state (controller lost).
+    pub safe_state_cycles: u64,
+    /// Cycles whose torque was clamped to the actuator limit.
+    pub saturated_cycles: u64,
+    /// Refusals received from a controller.
+    pub refusals: u64,
+    /// Supervision events not kept in the report (more than [`MAX_EVENTS`]).
+    pub events_dropped: u64,
+    /// Rejected torques by reason (their sum is `rejected_samples`).
+    pub rejected: RejectionCounts,
 }
 
 /// What a received torque is for the current cycle.
@@ -122,7 +331,7 @@ pub struct PlantCounters {
 enum Verdict {
     /// The answer for this cycle.
     Current,
-    /// A rehearsal echo.
+    /// A rehearsal echo (for this plant incarnation).
     Rehearsal,
     /// Late, rejected (counted).
     Ignored,
@@ -191,12 +400,32 @@ pub struct PlantLoop {
     prev_wake: Option<u64>,
     last_u: f64,
     last_r: f64,
-    expected_torque_seq: u64,
+    /// The controller being served: (incarnation, next expected torque seq, the watch's count
+    /// of ended controller processes when it started).
+    ctrl: Option<(u64, u64, u64)>,
+    peer: Option<Arc<runtime::liveness::PeerEvents>>,
+    /// Since which cycle the controller is lost, and the torque applied then.
+    lost: Option<(u64, f64)>,
+    last_accept_ns: u64,
+    refused: bool,
+    switched: bool,
+    /// Supervision events of the run (preallocated to [`MAX_EVENTS`]).
+    pub events: Vec<SupervisorEvent>,
+    ring: Arc<EventRing>,
+    /// Largest |takeover torque step|, N·m.
+    pub takeover_step_max: f64,
+    /// Largest time from the last accepted torque to a loss declaration, ns.
+    pub loss_detect_ns_max: u64,
 }
 
 impl PlantLoop {
     /// Prepares the loop (allocates the trace and the histograms). `ports` must already exist.
-    pub fn new(cfg: PlantConfig, ports: PlantPorts, progress: Arc<Progress>) -> Result<Self> {
+    pub fn new(
+        cfg: PlantConfig,
+        ports: PlantPorts,
+        progress: Arc<Progress>,
+        ring: Arc<EventRing>,
+    ) -> Result<Self> {
         let cap = cfg.capacity;
         let mut trace = Vec::with_capacity(cap);
         // touch the trace memory now so the loop never page-faults on it
@@ -230,7 +459,16 @@ impl PlantLoop {
             prev_wake: None,
             last_u: 0.0,
             last_r: 0.0,
-            expected_torque_seq: 0,
+            ctrl: None,
+            peer: None,
+            lost: None,
+            last_accept_ns: 0,
+            refused: false,
+            switched: false,
+            events: Vec::with_capacity(MAX_EVENTS),
+            ring,
+            takeover_step_max: 0.0,
+            loss_detect_ns_max: 0,
         })
     }
 
@@ -242,7 +480,33 @@ impl PlantLoop {
     /// Fixes the absolute start time t0 (cycle k is due at t0 + k·P).
     pub fn start_at(&mut self, t0_ns: u64) -> Result<()> {
         self.t0 = t0_ns;
+        self.last_accept_ns = t0_ns;
         self.ports.prepare_publish()
+    }
+
+    /// Gives the loop the controller's liveness counters ([`runtime::liveness::PeerWatch`]).
+    pub fn watch_controller(&mut self, events: Arc<runtime::liveness::PeerEvents>) {
+        self.peer = Some(events);
+    }
+
+    /// True while the controller is lost (the run ends with exit status 3 if it still is).
+    pub fn controller_lost(&self) -> bool {
+        self.lost.is_some()
+    }
+
+    fn event(&mut self, e: SupervisorEvent) {
+        self.ring.push(e.raw());
+        if self.events.len() < self.events.capacity() {
+            self.events.push(e);
+        } else {
+            self.counters.events_dropped += 1;
+        }
+    }
+
+    #[inline]
+    fn reject(&mut self, r: Rejection) {
+        self.counters.rejected.add(r);
+        self.counters.rejected_samples += 1;
     }
 
     /// Runs cycles until `cycles` are done (0: forever) or a termination request.
@@ -299,10 +563,12 @@ impl PlantLoop {
             seq: k,
             publish_ns: 0,
             period_ns: p,
+            incarnation: self.cfg.incarnation,
             theta: x[0],
             theta_dot: x[1],
             y,
             omega0: params.omega0,
+            u_applied: self.last_u,
             model: params.model.code(),
             layout_version: WIRE_VERSION,
             flags: 0,
@@ -325,22 +591,75 @@ impl PlantLoop {
                     .round_trip
                     .record(recv.saturating_sub(state.publish_ns));
                 self.last_r = t.r;
+                self.last_accept_ns = recv;
+                let (u, clamped) = common::sim::saturate(t.u, self.cfg.torque_limit);
+                if clamped {
+                    self.counters.saturated_cycles += 1;
+                }
+                if self.lost.take().is_some() || std::mem::take(&mut self.switched) {
+                    let step = (u - self.last_u).abs();
+                    self.counters.takeovers += 1;
+                    self.takeover_step_max = self.takeover_step_max.max(step);
+                    self.event(SupervisorEvent::Takeover {
+                        k,
+                        t_ns: recv,
+                        step,
+                        incarnation: t.incarnation,
+                    });
+                }
                 (
-                    t.u,
+                    u,
                     t.r,
-                    t.du,
+                    if clamped { u - self.last_u } else { t.du },
                     t.qp_sweeps,
                     t.flags & common::wire::FLAG_QP_LIMIT_HIT != 0,
                     false,
                 )
             }
             None => {
-                self.counters.deadline_misses += 1;
-                self.counters.safe_torque_cycles += 1;
-                self.progress.misses.fetch_add(1, Ordering::Relaxed);
-                let u = match self.cfg.safe_torque {
-                    SafeTorque::Hold => self.last_u,
-                    SafeTorque::Zero => 0.0,
+                let now = now_ns();
+                if self.lost.is_none() {
+                    let since = now.saturating_sub(self.last_accept_ns);
+                    let cause = if self.refused {
+                        Some(LossCause::Refused)
+                    } else if self.ctrl.is_some() && !self.ports.peer_publishing() {
+                        Some(LossCause::Gone)
+                    } else if since >= self.cfg.controller_loss_ns {
+                        Some(LossCause::Timeout)
+                    } else {
+                        None
+                    };
+                    if let Some(cause) = cause {
+                        self.lost = Some((k, self.last_u));
+                        self.counters.controller_losses += 1;
+                        self.loss_detect_ns_max = self.loss_detect_ns_max.max(since);
+                        self.event(SupervisorEvent::Loss {
+                            k,
+                            t_ns: now,
+                            cause,
+                            since_accept_ns: since,
+                        });
+                    }
+                }
+                let u = if let Some((k_lost, u0)) = self.lost {
+                    self.counters.safe_state_cycles += 1;
+                    match self.cfg.on_loss {
+                        OnLoss::Zero => 0.0,
+                        OnLoss::Hold => u0,
+                        OnLoss::Ramp => {
+                            let t = (k - k_lost) as f64 * p as f64;
+                            let left = 1.0 - t / self.cfg.ramp_ns.max(1) as f64;
+                            u0 * left.max(0.0)
+                        }
+                    }
+                } else {
+                    self.counters.deadline_misses += 1;
+                    self.counters.safe_torque_cycles += 1;
+                    self.progress.misses.fetch_add(1, Ordering::Relaxed);
+                    match self.cfg.safe_torque {
+                        SafeTorque::Hold => self.last_u,
+                        SafeTorque::Zero => 0.0,
+                    }
                 };
                 (u, self.last_r, u - self.last_u, 0, false, true)
             }
@@ -359,6 +678,8 @@ impl PlantLoop {
                 qp_limit_hit: limit,
             },
             miss,
+            lost: self.lost.is_some(),
+            saturated: !miss && u.abs() >= self.cfg.torque_limit,
         };
         if self.trace.len() < self.trace.capacity() {
             self.trace.push(row);
@@ -389,10 +710,12 @@ impl PlantLoop {
             seq: k,
             publish_ns: now_ns(),
             period_ns: self.cfg.period_ns,
+            incarnation: self.cfg.incarnation,
             theta: x[0],
             theta_dot: x[1],
             y: self.plant.output(),
             omega0: params.omega0,
+            u_applied: self.last_u,
             model: params.model.code(),
             layout_version: WIRE_VERSION,
             flags: common::wire::FLAG_REHEARSAL,
@@ -405,9 +728,11 @@ impl PlantLoop {
         while now_ns() < due {
             if !answered && let Some(t) = self.ports.try_recv_torque()? {
                 match self.classify(&t, k) {
-                    Verdict::Rehearsal => answered = t.seq == k,
+                    Verdict::Rehearsal => {
+                        answered |= t.seq == k && t.session == self.cfg.incarnation
+                    }
                     // the state of cycle k is not published yet: k's torque cannot be current
-                    Verdict::Current => self.counters.rejected_samples += 1,
+                    Verdict::Current => self.reject(Rejection::FutureSequence),
                     Verdict::Ignored => {}
                 }
             }
@@ -426,13 +751,56 @@ impl PlantLoop {
         if t.is_rehearsal() {
             return Verdict::Rehearsal;
         }
-        if t.validate().is_err() || t.seq > k {
-            self.counters.rejected_samples += 1;
+        if let Err(r) = t.validate() {
+            self.reject(r);
             return Verdict::Ignored;
         }
-        if t.seq >= self.expected_torque_seq {
-            self.counters.lost_samples += t.seq - self.expected_torque_seq;
-            self.expected_torque_seq = t.seq + 1;
+        if t.session != self.cfg.incarnation || t.incarnation == 0 {
+            self.reject(Rejection::Incarnation);
+            return Verdict::Ignored;
+        }
+        if t.flags & FLAG_REFUSAL != 0 {
+            self.counters.refusals += 1;
+            if !self.refused {
+                self.refused = true;
+                self.event(SupervisorEvent::Refusal {
+                    k,
+                    reason: t.refusal,
+                    model: t.qp_sweeps,
+                    period_ns: t.compute_ns,
+                    omega0: t.u,
+                });
+            }
+            return Verdict::Ignored;
+        }
+        if t.publish_ns > now_ns().saturating_add(STAMP_SLACK_NS) {
+            self.reject(Rejection::FutureStamp);
+            return Verdict::Ignored;
+        }
+        if t.seq > k {
+            self.reject(Rejection::FutureSequence);
+            return Verdict::Ignored;
+        }
+        let ends = self.peer.as_ref().map_or(0, |p| p.ends());
+        match self.ctrl {
+            Some((inc, expected, e0)) if inc == t.incarnation => {
+                if t.seq >= expected {
+                    self.counters.lost_samples += t.seq - expected;
+                    self.ctrl = Some((inc, t.seq + 1, e0));
+                }
+            }
+            Some((_, _, e0)) => {
+                // another controller: a takeover once ours is lost or its process has ended,
+                // else a foreign torque
+                if self.lost.is_none() && ends == e0 {
+                    self.reject(Rejection::Incarnation);
+                    return Verdict::Ignored;
+                }
+                self.switched = self.lost.is_none();
+                self.ctrl = Some((t.incarnation, t.seq + 1, ends));
+                self.refused = false;
+            }
+            None => self.ctrl = Some((t.incarnation, t.seq + 1, ends)),
         }
         if t.seq < k {
             self.counters.late_torques += 1;
@@ -501,8 +869,10 @@ pub fn trace_csv(rows: &[TraceRow]) -> String {
     s.push('\n');
     for r in rows {
         common::sim::csv_row(&r.rec, &mut s);
-        s.push(',');
-        s.push(if r.miss { '1' } else { '0' });
+        for b in [r.miss, r.lost, r.saturated] {
+            s.push(',');
+            s.push(if b { '1' } else { '0' });
+        }
         s.push('\n');
     }
     s

@@ -93,6 +93,8 @@ fn main() {
             seq: k as u64,
             publish_ns: a,
             period_ns: period,
+            incarnation: 1,
+            u_applied: 0.0,
             theta: 0.0,
             theta_dot: 0.0,
             y: 0.0,

@@ -207,7 +207,7 @@ pub struct ModelFlags {
     /// Natural frequency w0 = sqrt(g/l), rad/s.
     #[arg(long, default_value_t = 2.5, allow_negative_numbers = true)]
     pub omega0: f64,
-    /// Sample period in ms; the model's Ts is period-ms/1000.
+    /// Sample period in ms (0.1 to 10000); the model's Ts is period-ms/1000.
     #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     pub period_ms: f64,
 }
@@ -215,9 +215,10 @@ pub struct ModelFlags {
 impl ModelFlags {
     /// The validated plant.
     pub fn plant(&self) -> Result<PlantParams, UsageError> {
-        if !(self.period_ms.is_finite() && self.period_ms > 0.0) {
+        let (lo, hi) = PERIOD_MS_RANGE;
+        if !(self.period_ms.is_finite() && self.period_ms >= lo && self.period_ms <= hi) {
             return Err(UsageError(format!(
-                "--period-ms {}: must be a positive number of ms",
+                "--period-ms {}: must be a number of ms in [{lo}, {hi}]",
                 self.period_ms
             )));
         }
@@ -235,9 +236,19 @@ pub struct DesignFlags {
     /// The model flags.
     #[command(flatten)]
     pub model: ModelFlags,
-    /// Prediction horizon Np (>= Nc).
-    #[arg(long, default_value_t = 10)]
-    pub np: usize,
+    /// Prediction horizon Np in samples (Nc <= Np <= 10000). Default: it follows the period,
+    /// Np = max(round(--horizon-s / Ts), 5, Nc), so that the default design balances the
+    /// pendulum at every period from 0.1 ms to 10 s (Np = 10 at the paper's 100 ms, 1000 at
+    /// 1 ms). Above about 250 ms `ppid` is unstable with every horizon (use a GPC law there).
+    #[arg(long)]
+    pub np: Option<usize>,
+    /// Prediction horizon in seconds, used when --np is not given (0 < h <= 100).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub horizon_s: f64,
+    /// Run a design whose closed loop on the linear model is not stable (spectral radius >=
+    /// 1). Without it `run` and `--check` refuse such a design with exit status 2.
+    #[arg(long)]
+    pub allow_unstable: bool,
     /// Control horizon Nc (>= 1).
     #[arg(long, default_value_t = 3)]
     pub nc: usize,
@@ -303,7 +314,154 @@ pub fn numbers<const N: usize>(flag: &str, text: &str) -> Result<[f64; N], Usage
     Ok(out)
 }
 
+/// Default actuator limit, N·m: above every law's peak torque in the paper's scenarios (the
+/// largest seen: |u| = 32.3 for `ppid` stepping to 0.5 rad from rest at 100 ms), so that the
+/// limit changes no result of a healthy run and only catches a runaway or a kick.
+pub const DEFAULT_TORQUE_LIMIT: f64 = 100.0;
+
+/// Checks an actuator limit (`--torque-limit`): finite and positive.
+pub fn torque_limit(v: f64) -> Result<f64, UsageError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(UsageError(format!(
+            "--torque-limit {v}: must be a positive number of N·m"
+        )))
+    }
+}
+
+/// Checks that `v` (flag `--flag`, unit `unit`) is finite and within [lo, hi]; the error names
+/// the value and the range.
+pub fn bounded(flag: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, UsageError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(UsageError(format!(
+            "--{flag} {v}: must be a number of {unit} in [{lo}, {hi}]"
+        )))
+    }
+}
+
+/// Memory one process of a run needs up front (bytes): `capacity` trace rows of `row_bytes`
+/// plus `hists` histograms, each keeping `capacity` raw values (8 bytes), its HdrHistogram
+/// counters (1 ns..60 s at 3 digits: under 0.5 MB) and one interval mark (32 bytes) per second
+/// of a run of `capacity` periods of `period_ns`.
+pub fn run_memory_bytes(capacity: u64, row_bytes: u64, hists: u64, period_ns: u64) -> u64 {
+    let seconds = capacity.saturating_mul(period_ns) / 1_000_000_000 + 4;
+    capacity
+        .saturating_mul(row_bytes.saturating_add(hists * 8))
+        .saturating_add(hists * (512 * 1024))
+        .saturating_add(seconds.saturating_mul(hists * 32))
+}
+
+/// The most memory a run may lock up front: half of the machine's RAM, at most 16 GiB.
+pub fn memory_limit_bytes() -> u64 {
+    // SAFETY: sysconf has no preconditions.
+    let (pages, size) = unsafe {
+        (
+            libc::sysconf(libc::_SC_PHYS_PAGES),
+            libc::sysconf(libc::_SC_PAGESIZE),
+        )
+    };
+    let phys = if pages > 0 && size > 0 {
+        pages as u64 * size as u64
+    } else {
+        8 << 30
+    };
+    (phys / 2).min(16 << 30)
+}
+
+/// Refuses (exit status 2) a run whose up-front memory ([`run_memory_bytes`]) exceeds
+/// [`memory_limit_bytes`]; the error says how much and what to change.
+pub fn check_run_memory(bytes: u64, cycles: u64) -> Result<(), UsageError> {
+    let limit = memory_limit_bytes();
+    if bytes <= limit {
+        return Ok(());
+    }
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    Err(UsageError(format!(
+        "{}: the trace and histograms would need {:.1} GiB, more than the limit of {:.1} GiB (half the RAM, at most 16); {}",
+        if cycles > 0 {
+            format!("--cycles {cycles}")
+        } else {
+            "--capacity".to_string()
+        },
+        gib(bytes),
+        gib(limit),
+        if cycles > 0 {
+            "run fewer cycles, or --cycles 0 (until Ctrl-C) with a smaller --capacity"
+        } else {
+            "keep fewer rows"
+        }
+    )))
+}
+
+/// The shortest default prediction horizon, samples: at long periods round(1 s / Ts) would
+/// drop to 1–3 samples, too short to stabilise the inverted pendulum (spectral radius 1.2 at
+/// 300 ms with Np = 3), while 5 is stable for every GPC law up to 10 s.
+pub const MIN_DEFAULT_NP: usize = 5;
+
+/// Shortest and longest period the processes accept, ms (0.1 ms = 10 kHz; 10 s).
+pub const PERIOD_MS_RANGE: (f64, f64) = (0.1, 10_000.0);
+
 impl DesignFlags {
+    /// The prediction horizon: `--np`, or max(round(horizon / Ts), Nc).
+    pub fn np(&self) -> Result<usize, UsageError> {
+        if let Some(np) = self.np {
+            return Ok(np);
+        }
+        let h = self.horizon_s;
+        if !(h.is_finite() && h > 0.0 && h <= 100.0) {
+            return Err(UsageError(format!(
+                "--horizon-s {h}: must be a number of seconds in (0, 100]"
+            )));
+        }
+        let ts = self.model.plant()?.ts;
+        let np = (h / ts).round();
+        if np > common::design::MAX_NP as f64 {
+            return Err(UsageError(format!(
+                "--horizon-s {h}: at the period of {} ms that is Np = {np} samples, more than {};                  shorten the horizon or give --np",
+                self.model.period_ms,
+                common::design::MAX_NP
+            )));
+        }
+        Ok((np as usize).max(MIN_DEFAULT_NP).max(self.nc))
+    }
+
+    /// Refuses (exit status 2) a design whose closed loop with law `kind` on the linear model
+    /// is not stable, unless `--allow-unstable`; returns the spectral radius.
+    pub fn check_stable(&self, kind: LawKind, d: &Design) -> Result<f64, UsageError> {
+        let radius = common::laws::closed_loop_radius(kind, d);
+        if radius < 1.0 || self.allow_unstable {
+            return Ok(radius);
+        }
+        let hint = if self.np.is_some() {
+            format!(
+                " with --np {} at {} ms; without --np the horizon follows the period (--horizon-s)",
+                d.params.np, self.model.period_ms
+            )
+        } else {
+            format!(
+                " with Np = {}, Nc = {}, r = {} at {} ms{}",
+                d.params.np,
+                d.params.nc,
+                d.params.r,
+                self.model.period_ms,
+                if kind == LawKind::Ppid && self.model.period_ms >= 250.0 {
+                    " (the predictive PID cannot balance this pendulum at periods of about 250 ms and more with any horizon: use --law gpc)"
+                } else {
+                    ""
+                }
+            )
+        };
+        Err(DesignError::UnstableLoop {
+            law: kind.name(),
+            radius,
+            hint,
+        }
+        .into())
+    }
+
     /// The validated design.
     pub fn design(&self) -> Result<Design, UsageError> {
         let mut p = DesignParams::paper_defaults(self.model.plant()?);
@@ -330,7 +488,7 @@ impl DesignFlags {
             .as_deref()
             .map(|t| numbers::<3>("pid-beta", t))
             .transpose()?;
-        p.np = self.np;
+        p.np = self.np()?;
         p.nc = self.nc;
         p.r = self.r;
         p.observer = ObserverPoles::parse(&self.observer_poles)?;

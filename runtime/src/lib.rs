@@ -16,7 +16,9 @@
 pub mod activity;
 pub mod cli;
 pub mod clock;
+pub mod events;
 pub mod hist;
+pub mod liveness;
 pub mod report;
 pub mod rt;
 pub mod rtalloc;

@@ -123,6 +123,10 @@ pub fn merge(dir: &Path, machine: &MachineInfo) -> Result<String> {
         "safe_torque_cycles": plant.counter("safe_torque_cycles"),
         "overruns": plant.counter("overruns"),
         "late_torques": plant.counter("late_torques"),
+        "supervisor": info(&plant, "supervisor"),
+        "sessions": ctrl.counter("sessions"),
+        "stale_skipped": ctrl.counter("stale_skipped"),
+        "rejected": { "plant": info(&plant, "rejected"), "controller": info(&ctrl, "rejected") },
         "law": info(&ctrl, "law"),
         "model": info(&plant, "model"),
         "plant": info(&plant, "plant"),
@@ -241,6 +245,28 @@ pub fn text_report(r: &serde_json::Value) -> String {
             ""
         }
     );
+    let sup = &r["supervisor"];
+    if sup.is_object() {
+        let _ = writeln!(
+            s,
+            "supervisor: controller losses {} | takeovers {} (max torque step {:.4} N·m) | loss detected after {:.1} ms at most | safe-state cycles {} ({}) | saturated cycles {} (limit ±{} N·m) | sessions {} | stale skipped {}{}",
+            sup["controller_losses"],
+            sup["takeovers"],
+            sup["takeover_torque_step_max"].as_f64().unwrap_or(0.0),
+            sup["loss_detect_ms_max"].as_f64().unwrap_or(0.0),
+            sup["safe_state_cycles"],
+            sup["on_loss"].as_str().unwrap_or("?"),
+            sup["saturated_cycles"],
+            sup["torque_limit"],
+            g("sessions"),
+            g("stale_skipped"),
+            if sup["ended_lost"].as_bool() == Some(true) {
+                " | ENDED WITH THE CONTROLLER LOST"
+            } else {
+                ""
+            }
+        );
+    }
     for p in ["plant", "controller"] {
         let a = &r["rt_thread"][p];
         if a.is_object() {

@@ -447,6 +447,10 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
             && l.rx_event.dynamic_config().number_of_notifiers() >= 1
     }
 
+    fn peer_publishing(&self) -> bool {
+        self.link.rx_pubsub.dynamic_config().number_of_publishers() >= 1
+    }
+
     fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool> {
         let start = Instant::now();
         loop {
@@ -511,95 +515,6 @@ fn remove_domain_segment_if_unused(config: &Config) -> bool {
         )
     } else {
         false
-    }
-}
-
-/// Nodes of `domain` named `name` whose process died without cleaning up (e.g. SIGKILL): their
-/// iceoryx2 node is in state `Dead`. Lists the domain's nodes (file I/O): call it off the
-/// real-time path, e.g. from a [`PeerWatch`].
-pub fn dead_nodes_named(domain: &str, name: &str) -> Result<usize> {
-    let config = domain_config(domain)?;
-    let mut dead = 0usize;
-    Node::<ipc::Service>::list(&config, |state| {
-        if let NodeState::Dead(view) = &state
-            && iceoryx2::node::NodeView::details(view)
-                .as_ref()
-                .is_some_and(|d| d.name().as_str() == name)
-        {
-            dead += 1;
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| anyhow!("{e:?}"))
-    .with_context(|| format!("domain {domain}: listing nodes"))?;
-    Ok(dead)
-}
-
-/// A watchdog thread (not real-time) that notices when the peer process has died without
-/// leaving the domain (SIGKILL, a crash): every `interval` it looks for a dead node of the
-/// peer's name ([`dead_nodes_named`]) and then raises a flag the real-time loop reads with one
-/// relaxed atomic load. A peer that leaves cleanly removes its ports instead, which the loop
-/// sees directly (`peer_connected`).
-///
-/// The thread runs `SCHED_OTHER` (it lowers itself if it inherited SCHED_FIFO), blocks
-/// SIGINT/SIGTERM (they stay with the loop thread), allocates and does file I/O freely, and
-/// shares no lock with the loop.
-#[derive(Debug)]
-pub struct PeerWatch {
-    dead: std::sync::Arc<AtomicBool>,
-    stop: std::sync::Arc<AtomicBool>,
-    handle: Option<std::thread::JoinHandle<()>>,
-}
-
-impl PeerWatch {
-    /// Starts watching for a dead node named `peer` (`"plant"` or `"controller"`) in `domain`.
-    pub fn start(domain: &str, peer: &'static str, interval: Duration) -> Result<Self> {
-        let dead = std::sync::Arc::new(AtomicBool::new(false));
-        let stop = std::sync::Arc::new(AtomicBool::new(false));
-        let (d, st, dom) = (dead.clone(), stop.clone(), domain.to_string());
-        let handle = std::thread::Builder::new()
-            .name("peer-watch".into())
-            .spawn(move || {
-                let _ = crate::rt::block_termination_signals();
-                let _ = crate::rt::make_this_thread_normal();
-                // one wake-up per interval (Drop unparks it to stop at once)
-                loop {
-                    std::thread::park_timeout(interval);
-                    if st.load(Ordering::Relaxed) {
-                        return;
-                    }
-                    if dead_nodes_named(&dom, peer).is_ok_and(|n| n > 0) {
-                        d.store(true, Ordering::Relaxed);
-                        return;
-                    }
-                }
-            })
-            .context("spawning the peer-watch thread")?;
-        Ok(Self {
-            dead,
-            stop,
-            handle: Some(handle),
-        })
-    }
-
-    /// The flag the loop reads: true once the peer's node was found dead (latched).
-    pub fn flag(&self) -> std::sync::Arc<AtomicBool> {
-        self.dead.clone()
-    }
-
-    /// Whether the peer was found dead.
-    pub fn peer_died(&self) -> bool {
-        self.dead.load(Ordering::Relaxed)
-    }
-}
-
-impl Drop for PeerWatch {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(h) = self.handle.take() {
-            h.thread().unpark();
-            let _ = h.join();
-        }
     }
 }
 
@@ -707,6 +622,15 @@ macro_rules! ports {
             /// services' dynamic config).
             pub fn peer_connected(&self) -> bool {
                 self.0.peer_connected()
+            }
+
+            /// True while a publisher exists on our incoming service (the peer's). A peer that
+            /// leaves removes it at once; a killed peer's stays until its dead node is cleaned
+            /// up ([`crate::liveness::PeerWatch`] does that). Reads a counter in shared memory:
+            /// no system call, no allocation.
+            #[inline]
+            pub fn peer_publishing(&self) -> bool {
+                self.0.peer_publishing()
             }
 
             /// Polls (every 1 ms) until [`Self::peer_connected`], then updates the

@@ -63,6 +63,8 @@ fn state(seq: u64) -> StateSample {
         seq,
         publish_ns: now_ns(),
         period_ns: 1_000_000,
+        incarnation: 1,
+        u_applied: 0.0,
         theta: 0.0,
         theta_dot: 0.0,
         y: 0.0,
@@ -77,6 +79,8 @@ fn state(seq: u64) -> StateSample {
 fn torque(seq: u64) -> TorqueSample {
     TorqueSample {
         seq,
+        session: 1,
+        incarnation: 1,
         state_recv_ns: 0,
         publish_ns: now_ns(),
         compute_ns: 0,
@@ -86,7 +90,7 @@ fn torque(seq: u64) -> TorqueSample {
         qp_sweeps: 0,
         flags: 0,
         layout_version: WIRE_VERSION,
-        _reserved: 0,
+        refusal: 0,
     }
 }
 

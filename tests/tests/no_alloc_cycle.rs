@@ -52,6 +52,8 @@ fn run(law: LawKind, wake: WakeMode) {
             hybrid_margin_ns: 200_000,
             spin_limit_ns: 1_000_000,
             capacity: CYCLES as usize,
+            incarnation: runtime::liveness::new_incarnation(),
+            rejoin_timeout_ns: 1_000_000_000,
             law_rehearsal: true,
         };
         let mut lp = ControllerLoop::new(lc, ports, law).unwrap();
@@ -85,10 +87,21 @@ fn run(law: LawKind, wake: WakeMode) {
         safe_torque: SafeTorque::Hold,
         torque_spin_ns: 500_000,
         rehearsal_ns: 100_000,
+        torque_limit: runtime::cli::DEFAULT_TORQUE_LIMIT,
+        controller_loss_ns: 50_000_000,
+        on_loss: plant_proc::OnLoss::Hold,
+        ramp_ns: 500_000_000,
+        incarnation: runtime::liveness::new_incarnation(),
         capacity: CYCLES as usize,
     };
     let ports = runtime::transport::PlantPorts::new(&domain).unwrap();
-    let mut lp = PlantLoop::new(pc, ports, Arc::new(Progress::default())).unwrap();
+    let mut lp = PlantLoop::new(
+        pc,
+        ports,
+        Arc::new(Progress::default()),
+        Arc::new(runtime::events::EventRing::default()),
+    )
+    .unwrap();
     while !ctrl_ready.load(Ordering::Acquire) {
         std::thread::yield_now();
     }
