@@ -42,7 +42,7 @@ pub enum DesignError {
     },
     /// The closed loop of the chosen law on the linear model is not stable.
     #[error(
-        "law {law}: the closed loop on the linear model is NOT stable (spectral radius          {radius:.4} >= 1){hint}; pass --allow-unstable to run it anyway"
+        "law {law}: the closed loop on the linear model is NOT stable (spectral radius {radius:.4} >= 1){hint}; pass --allow-unstable to run it anyway"
     )]
     UnstableLoop {
         /// Law name.

@@ -214,6 +214,8 @@ pub struct ControllerLoop {
     /// When the session's plant was found dead (waiting for a restart), ns.
     died_at: Option<u64>,
     end: RunEnd,
+    /// Sequence number of the first sample of the current session.
+    pub session_first_seq: u64,
 }
 
 /// The plant incarnation being served.
@@ -278,6 +280,7 @@ impl ControllerLoop {
             leaves_seen: 0,
             died_at: None,
             end: RunEnd::Done,
+            session_first_seq: 0,
         })
     }
 
@@ -360,6 +363,12 @@ impl ControllerLoop {
                 } else {
                     match self.admit(&s, recv) {
                         Ok(new) => {
+                            if !new && let Some(sess) = &mut self.session {
+                                // seen: gaps are lost, the state is the session's newest
+                                self.counters.lost_samples += s.seq - sess.last_seq - 1;
+                                sess.last_seq = s.seq;
+                                sess.last_recv_ns = recv;
+                            }
                             let newer = real.is_none_or(|(p, _, _)| {
                                 p.incarnation != s.incarnation || s.seq > p.seq
                             });
@@ -403,7 +412,10 @@ impl ControllerLoop {
             last_recv_ns: recv,
             ends_at_start: ends,
         });
+        // the end of the previous plant belongs to the previous session
+        self.sync_plant_events();
         self.died_at = None;
+        self.session_first_seq = s.seq;
         self.counters.sessions += 1;
         if s.seq > 0 || s.u_applied != 0.0 {
             // a running plant: take over from its state and the torque it is applying
@@ -441,10 +453,6 @@ impl ControllerLoop {
     fn answer(&mut self, s: &StateSample, recv: u64, new_session: bool) -> Result<()> {
         if new_session {
             self.start_session(s, recv)?;
-        } else if let Some(sess) = &mut self.session {
-            self.counters.lost_samples += s.seq - sess.last_seq - 1;
-            sess.last_seq = s.seq;
-            sess.last_recv_ns = recv;
         }
         self.last_publish_ns = Some(s.publish_ns);
 
@@ -650,22 +658,27 @@ impl ControllerLoop {
     /// Whether to stop waiting for samples: the plant left cleanly, or it died and no new
     /// plant came within the rejoin timeout. A dead plant is waited for: a restarted one is a
     /// new session. Two relaxed atomic loads and a shared-memory counter: no system call.
+    /// Takes in the watch's counts: returns true if a plant left cleanly since the last call.
+    fn sync_plant_events(&mut self) -> bool {
+        let Some(ev) = &self.plant else {
+            return false;
+        };
+        let deaths = ev.deaths.load(Ordering::Acquire);
+        let leaves = ev.leaves.load(Ordering::Acquire);
+        if deaths > self.deaths_seen {
+            self.counters.plant_deaths += deaths - self.deaths_seen;
+            self.deaths_seen = deaths;
+            self.died_at = Some(now_ns());
+        }
+        let left = leaves > self.leaves_seen;
+        self.leaves_seen = leaves;
+        left
+    }
+
     fn plant_gone(&mut self) -> bool {
-        if let Some(ev) = &self.plant {
-            let deaths = ev.deaths.load(Ordering::Acquire);
-            let leaves = ev.leaves.load(Ordering::Acquire);
-            if deaths > self.deaths_seen {
-                self.counters.plant_deaths += deaths - self.deaths_seen;
-                self.deaths_seen = deaths;
-                self.died_at = Some(now_ns());
-            }
-            if leaves > self.leaves_seen {
-                self.leaves_seen = leaves;
-                if self.died_at.is_none() {
-                    self.end = RunEnd::PlantLeft;
-                    return true;
-                }
-            }
+        if self.sync_plant_events() && self.died_at.is_none() {
+            self.end = RunEnd::PlantLeft;
+            return true;
         }
         if let Some(t) = self.died_at {
             if now_ns().saturating_sub(t) >= self.cfg.rejoin_timeout_ns {

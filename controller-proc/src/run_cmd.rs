@@ -33,9 +33,10 @@ pub struct RunCmd {
     /// that is shorter.
     #[arg(long)]
     hybrid_margin_us: Option<f64>,
-    /// hybrid: poll at most this many µs past the due time before blocking.
-    #[arg(long, default_value_t = 2000.0)]
-    spin_limit_us: f64,
+    /// hybrid: poll at most this many µs past the due time before blocking (at most the
+    /// period). Default: 2000 µs, or the period if that is shorter.
+    #[arg(long)]
+    spin_limit_us: Option<f64>,
     /// Do not rehearse the law on the plant's rehearsal samples. By default the controller
     /// runs the coming step's computation once on the rehearsal (about --rehearsal-us before
     /// the sample; the law's state is left untouched), so the real step finds its code and
@@ -99,16 +100,19 @@ impl RunCmd {
             )?,
             None => (period_ns / 5).min(800_000),
         };
-        let spin = us(
-            "spin-limit-us",
-            bounded(
+        let spin = match self.spin_limit_us {
+            Some(v) => us(
                 "spin-limit-us",
-                self.spin_limit_us,
-                0.0,
-                period_us,
-                "µs (at most the period)",
+                bounded(
+                    "spin-limit-us",
+                    v,
+                    0.0,
+                    period_us,
+                    "µs (at most the period)",
+                )?,
             )?,
-        )?;
+            None => period_ns.min(2_000_000),
+        };
         bounded("peer-timeout-s", self.peer_timeout_s, 1e-3, 86_400.0, "s")?;
         bounded(
             "rejoin-timeout-s",
@@ -252,6 +256,7 @@ impl RunCmd {
                 "closed_loop_spectral_radius": radius,
                 "allow_unstable": self.design.allow_unstable,
                 "sessions": c.sessions,
+                "session_first_seq": lp.session_first_seq,
                 "stale_skipped": c.stale_skipped,
                 "plant_died": plant_died,
             }),

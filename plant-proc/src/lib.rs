@@ -292,7 +292,8 @@ pub struct Progress {
 pub struct PlantCounters {
     /// Cycles completed.
     pub cycles: u64,
-    /// Torque sequence numbers never received (gaps).
+    /// Torque sequence numbers never received within one controller's session (gaps; a
+    /// controller that skips stale states after a stall leaves such gaps too).
     pub lost_samples: u64,
     /// Torque samples refused (wrong layout version, non-finite, from the future).
     pub rejected_samples: u64,
