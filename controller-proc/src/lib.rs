@@ -525,15 +525,17 @@ impl ControllerLoop {
         self.ports.publish_torque(&t)?;
         self.ports.prepare_publish()?;
         self.counters.rehearsals += 1;
+        // the law is rehearsed only on a rehearsal of the plant it serves
         let same_session = self.session.is_some_and(|x| x.plant == s.incarnation);
-        if self.cfg.law_rehearsal && same_session {
-            let fits = match (self.last_publish_ns, self.last_compute_ns) {
-                (Some(last), Some(c)) => {
-                    let due = last.saturating_add(self.cfg.period_ns);
-                    now_ns().saturating_add(c.saturating_mul(4)) <= due
-                }
-                _ => false,
-            };
+        if self.cfg.law_rehearsal {
+            let fits = same_session
+                && match (self.last_publish_ns, self.last_compute_ns) {
+                    (Some(last), Some(c)) => {
+                        let due = last.saturating_add(self.cfg.period_ns);
+                        now_ns().saturating_add(c.saturating_mul(4)) <= due
+                    }
+                    _ => false,
+                };
             if fits {
                 let m = self.measurement(s);
                 self.law.rehearse(&m);

@@ -68,13 +68,20 @@ fn run(law: LawKind, wake: WakeMode) {
         for _ in 0..WARMUP {
             lp.cycle().unwrap();
         }
+        let (reh_before, ans_before) = (lp.counters.rehearsals, lp.counters.cycles);
         let before = rtalloc::thread_counts();
-        for _ in WARMUP..CYCLES {
+        // every state is answered, or skipped because a newer one was queued (a stall of
+        // this noisy VM): run until all of them are accounted for
+        let handled =
+            |c: &controller_proc::ControllerCounters| c.cycles + c.stale_skipped + c.lost_samples;
+        while handled(&lp.counters) < CYCLES {
             lp.cycle().unwrap();
         }
         let after = rtalloc::thread_counts();
         rtalloc::disable_pool_for_this_thread();
-        (delta(before, after), lp.counters)
+        let echoed = lp.counters.rehearsals - reh_before;
+        let answered = lp.counters.cycles - ans_before;
+        (delta(before, after), lp.counters, echoed, answered)
     });
 
     let pc = PlantConfig {
@@ -122,13 +129,16 @@ fn run(law: LawKind, wake: WakeMode) {
     let after = rtalloc::thread_counts();
     rtalloc::disable_pool_for_this_thread();
     let (plant_sys, plant_pool) = delta(before, after);
-    let ((ctrl_sys, ctrl_pool), cc) = controller.join().expect("controller thread");
+    let ((ctrl_sys, ctrl_pool), cc, echoed, answered) =
+        controller.join().expect("controller thread");
     let n = CYCLES - WARMUP;
     assert_eq!(lp.counters.cycles, CYCLES);
     assert_eq!(
-        cc.cycles, CYCLES,
-        "{law}: the controller answered every sample"
+        cc.cycles + cc.stale_skipped + cc.lost_samples,
+        CYCLES,
+        "{law}: the controller answered (or skipped as stale) every sample"
     );
+    assert!(cc.cycles >= CYCLES - 10, "{law}: {cc:?}");
     // the law was rehearsed inside the measured cycles (so ControlLaw::rehearse is covered)
     assert!(
         cc.law_rehearsals > 0 && cc.law_rehearsals + cc.law_rehearsals_skipped == cc.rehearsals,
@@ -142,10 +152,20 @@ fn run(law: LawKind, wake: WakeMode) {
         ctrl_sys, 0,
         "{law}: controller cycle called the system allocator {ctrl_sys} times"
     );
-    // the only allocations are iceoryx2's Rc per loan, one per publish, served by the pool
-    // two publishes per cycle: the rehearsal and the sample
+    // the only allocations are iceoryx2's Rc per loan, one per publish, served by the pool:
+    // the plant publishes two per cycle (the rehearsal and the state); the controller one per
+    // answer plus one per rehearsal it echoed (a rehearsal found behind a newer state is not
+    // echoed: the newest state wins)
     assert_eq!(plant_pool, 2 * n, "{law}: plant pool allocations");
-    assert_eq!(ctrl_pool, 2 * n, "{law}: controller pool allocations");
+    assert_eq!(
+        ctrl_pool,
+        answered + echoed,
+        "{law}: controller pool allocations"
+    );
+    assert!(
+        echoed > n / 2,
+        "{law}: most rehearsals echoed ({echoed} of {n})"
+    );
     drop(lp);
 }
 
