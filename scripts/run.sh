@@ -4,8 +4,11 @@
 #   scripts/run.sh [--law L] [--model M] [--scenario S] [--plant P] [--cycles N]
 #                  [--period-ms P] [--wake W] [--out DIR] [other flags passed through]
 #
-# Defaults: --law ppid --model inverted --scenario step --plant nonlinear --cycles 100
-# --period-ms 100 --wake hybrid --out runs/<UTC timestamp>. The plant is pinned to CPU 0 and the
+# Defaults: --law ppid --model inverted --scenario step --plant nonlinear --period-ms 100
+# --cycles <10 s of periods, at least 10: 100 at 100 ms> --wake hybrid --out runs/<UTC time>.
+# Without --law, ppid is used where its design is stable; at periods where the predictive PID
+# cannot balance the pendulum (about 250 ms and more) run.sh says so and uses gpc. The plant
+# exits 3 (and so does run.sh) when its run ended with the controller lost. The plant is pinned to CPU 0 and the
 # controller to CPU 1, both SCHED_FIFO 80 when permitted (each process reports what it got;
 # --priority 0 asks for none).
 # Other flags go to the process that knows them (see `plant-proc --help`,
@@ -17,17 +20,17 @@ set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
 
-law=ppid model=inverted scenario=step plant=nonlinear cycles=100 period=100 wake=hybrid
+law="" model=inverted scenario=step plant=nonlinear cycles="" period=100 wake=hybrid
 out="" domain="pendulum-$$" priority=80
 plant_args=() ctrl_args=()
 # flags of plant-proc only (value-taking), its boolean flags, and booleans of the controller
-plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s "
+plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s --controller-loss-ms --on-loss --ramp-ms --torque-limit "
 plant_bool_flags=" --no-probe "
 both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
 both_bool_flags=" --no-mlock "
-ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal "
+ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "
 
-usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }
 
 while [ $# -gt 0 ]; do
@@ -59,11 +62,26 @@ while [ $# -gt 0 ]; do
     *) echo "run.sh: error: unexpected argument '$1' (flags start with --; see --help)" >&2; exit 2 ;;
   esac
 done
-[ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-$law-$$"
+if [ -z "$cycles" ]; then
+  cycles=$(awk -v p="$period" 'BEGIN { if (p + 0 <= 0) { print 100; exit } c = int(10000 / p + 0.5); print (c < 10 ? 10 : c) }')
+fi
 
 echo "run.sh: building (release) ..." >&2
 cargo build --release -q -p plant-proc -p controller-proc
 bin="${CARGO_TARGET_DIR:-$here/target}/release"
+
+if [ -z "$law" ]; then
+  law=ppid
+  # the predictive PID is unstable at long periods: say so and use the GPC there
+  if msg=$("$bin/controller-proc" run --check --law ppid --model "$model" --period-ms "$period" --out "${TMPDIR:-/tmp}" "${ctrl_args[@]}" 2>&1); then :; else
+    if [[ "$msg" == *"NOT stable"* ]] && "$bin/controller-proc" run --check --law gpc --model "$model" --period-ms "$period" --out "${TMPDIR:-/tmp}" "${ctrl_args[@]}" >/dev/null 2>&1; then
+      echo "run.sh: note: ${msg#controller-proc: error: }" >&2
+      echo "run.sh: note: using --law gpc, which is stable here (pass --law ppid --allow-unstable to run ppid anyway)" >&2
+      law=gpc
+    fi
+  fi
+fi
+[ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-$law-$$"
 
 ncpu=$(nproc)
 plant_cpu=0; ctrl_cpu=1

@@ -219,7 +219,7 @@ fn progress_thread(p: Arc<Progress>, every_s: f64, total: u64, done: Arc<AtomicB
 /// prints). Stops when `done` is set, after a last drain.
 fn event_printer(
     ring: Arc<EventRing>,
-    period_ns: u64,
+    plant_line: String,
     t0: Arc<std::sync::atomic::AtomicU64>,
     done: Arc<AtomicBool>,
     cfg_line: String,
@@ -256,11 +256,10 @@ fn event_printer(
                             let model = common::ModelKind::from_code((e.a >> 32) as u32)
                                 .map_or("?", |m| m.name());
                             eprintln!(
-                                "plant-proc: the controller refused this plant ({} differs): it was designed for model {model}, w0 = {} rad/s, period {} ms; this plant runs period {} ms; start both with the same --model, --omega0 and --period-ms",
+                                "plant-proc: the controller refused this plant ({} differs): it was designed for model {model}, w0 = {} rad/s, period {} ms; this plant runs {plant_line}; start both with the same --model, --omega0 and --period-ms",
                                 reason.map_or("its design", |r| r.what()),
                                 f64::from_bits(e.c),
                                 e.b as f64 / 1e6,
-                                period_ns as f64 / 1e6
                             );
                         }
                         _ => {}
@@ -305,7 +304,12 @@ pub fn run(cli: Cli) -> Result<bool> {
     let printer_done = Arc::new(AtomicBool::new(false));
     let printer = event_printer(
         Arc::clone(&ring),
-        cfg.period_ns,
+        format!(
+            "model {}, w0 = {} rad/s, period {} ms",
+            cfg.plant.model.name(),
+            cfg.plant.omega0,
+            cfg.period_ns as f64 / 1e6
+        ),
         Arc::clone(&t0_shared),
         Arc::clone(&printer_done),
         on_loss_line,

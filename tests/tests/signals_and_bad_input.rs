@@ -59,14 +59,15 @@ fn sigterm_mid_run_stops_both_with_results_written() {
 
 #[test]
 fn a_killed_plant_ends_the_controller_with_an_error_and_its_results() {
-    // SIGKILL leaves the plant's ports registered: only its dead node tells (PeerWatch)
+    // SIGKILL leaves the plant's ports registered: the liveness watch sees the process end
+    // (pidfd) and its dead node; the controller waits --rejoin-timeout-s for a restarted plant
     let (domain, out) = scratch("sigkill");
     let (mut p, c) = spawn_pair(
         &domain,
         &out,
         &["--cycles", "0", "--period-ms", "20"],
         &[],
-        &["--law", "ppid"],
+        &["--law", "ppid", "--rejoin-timeout-s", "1"],
     );
     std::thread::sleep(Duration::from_millis(1500));
     p.kill().expect("SIGKILL the plant");
@@ -80,8 +81,12 @@ fn a_killed_plant_ends_the_controller_with_an_error_and_its_results() {
         err.contains("the plant process died after"),
         "the controller names the cause\n{err}"
     );
-    // the watchdog looks every 500 ms; allow for a noisy machine
+    // 1 s of waiting for a restart, plus the results; allow for a noisy machine
     assert!(waited < Duration::from_secs(5), "took {waited:?}\n{err}");
+    assert!(
+        waited >= Duration::from_secs(1),
+        "it waited for a restart: {waited:?}"
+    );
     let ctrl = read_json(&out.join("controller.json"));
     assert_eq!(ctrl["info"]["plant_died"], true, "{err}");
     assert!(
@@ -257,16 +262,19 @@ fn a_controller_designed_for_another_model_refuses_the_plant() {
             .unwrap_or("")
             .contains("hanging")
     );
-    // the plant, left without answers, misses its deadlines and still finishes cleanly
+    // the plant is told why, declares the controller lost at once, runs its 20 cycles on the
+    // safe state and exits 3 (ended with the controller lost)
     let po = p.wait_with_output().unwrap();
+    let perr = String::from_utf8_lossy(&po.stderr);
+    assert_eq!(po.status.code(), Some(3), "{perr}");
     assert!(
-        po.status.success(),
-        "{}",
-        String::from_utf8_lossy(&po.stderr)
+        perr.contains("the controller refused this plant (model differs)"),
+        "{perr}"
     );
     let plant = read_json(&out.join("plant.json"));
-    assert_eq!(plant["counters"]["deadline_misses"], 20);
-    assert_eq!(plant["counters"]["safe_torque_cycles"], 20);
+    assert_eq!(plant["counters"]["deadline_misses"], 0);
+    assert_eq!(plant["counters"]["safe_state_cycles"], 20);
+    assert_eq!(plant["counters"]["controller_losses"], 1);
     let left = runtime::transport::leftover_files(&domain);
     assert!(left.is_empty(), "files left: {left:?}");
 }
