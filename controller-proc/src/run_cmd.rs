@@ -122,6 +122,15 @@ impl RunCmd {
             "s",
         )?;
         let radius = self.design.check_stable(kind, &d)?;
+        let growth = d.params.plant.omega0 * d.params.plant.ts;
+        if d.params.plant.model == common::ModelKind::Inverted && growth > 0.5 {
+            // stable on the linear model, but the real pendulum's unstable pole grows e^(w0 Ts)
+            // per sample: measured offline, no default design settles within 10 s from here on
+            eprintln!(
+                "controller-proc: warning: at this period the inverted pendulum's unstable mode grows {:.1}x per sample (w0·Ts = {growth:.2} > 0.5); the loop is stable on the linear model but the nonlinear pendulum is not expected to settle (docs/SUPERVISION.md, section 1)",
+                growth.exp()
+            );
+        }
         let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
         prepare_out_dir(&self.out).map_err(|e| UsageError(format!("{e:#}")))?;
         let capacity = if self.cycles > 0 {
