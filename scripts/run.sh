@@ -13,7 +13,10 @@
 # --priority 0 asks for none).
 # Other flags go to the process that knows them (see `plant-proc --help`,
 # `controller-proc run --help`); --model, --omega0, --period-ms, --cycles and --domain go to both.
-# Ctrl-C stops both cleanly; the results are written and merged either way. Every flag is
+# Ctrl-C (to run.sh alone or, as a terminal sends it, to its whole process group) stops both
+# cleanly; the results are written, merged and printed either way, and run.sh exits 130. The
+# run's domain is cleaned up on every exit path (controller-proc clean), a SIGKILLed child
+# included. Every flag is
 # checked first by the process that takes it (--check): a bad value stops here with one line
 # naming it and exit status 2, before any shared memory is touched.
 set -euo pipefail
@@ -21,7 +24,8 @@ here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
 
 law="" model=inverted scenario=step plant=nonlinear cycles="" period=100 wake=hybrid
-out="" domain="pendulum-$$" priority=80
+# the domain gets a random part: its file names in /dev/shm cannot be guessed in advance
+out="" domain="pendulum-$$-$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')" priority=80
 plant_args=() ctrl_args=()
 # flags of plant-proc only (value-taking), its boolean flags, and booleans of the controller
 plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s --controller-loss-ms --on-loss --ramp-ms --torque-limit "
@@ -97,7 +101,6 @@ if awk -v c="$cycles" -v p="$period" 'BEGIN { exit !(c == 0 || c * p > 10000) }'
 common_args=(--model "$model" --period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out")
 # --priority 0: do not ask for SCHED_FIFO at all (both run SCHED_OTHER)
 [ "$priority" = 0 ] || common_args+=(--priority "$priority")
-mkdir -p "$out"
 
 ctrl_cmd=("$bin/controller-proc" run "${common_args[@]}" --cpu "$ctrl_cpu" --law "$law" --scenario "$scenario" --wake "$wake" "${ctrl_args[@]}")
 plant_cmd=("$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$plant" --progress-s "$progress" "${plant_args[@]}")
@@ -105,16 +108,22 @@ plant_cmd=("$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$pl
 "${ctrl_cmd[@]}" --check || exit 2
 "${plant_cmd[@]}" --check || exit 2
 
-"${ctrl_cmd[@]}" 2> >(tee "$out/controller.log" >&2) &
-ctrl_pid=$!
-"${plant_cmd[@]}" 2> >(tee "$out/plant.log" >&2) &
-plant_pid=$!
-
+interrupted=0
+clean_domain() { "$bin/controller-proc" clean --domain "$domain" >/dev/null 2>&1 || true; }
+trap clean_domain EXIT
+# from here on a signal only asks both processes to stop: run.sh itself waits for their
+# results, merges them and exits 130
 stop() {
+  interrupted=1
   echo "run.sh: stopping both processes ..." >&2
   kill -TERM "$plant_pid" "$ctrl_pid" 2>/dev/null || true
 }
 trap stop INT TERM
+# the log copies ignore the terminal's SIGINT: they end when the processes' stderr closes
+"${ctrl_cmd[@]}" 2> >(trap '' INT TERM; exec tee "$out/controller.log" >&2) &
+ctrl_pid=$!
+"${plant_cmd[@]}" 2> >(trap '' INT TERM; exec tee "$out/plant.log" >&2) &
+plant_pid=$!
 
 rc=0 crc=0 ctrl_done=0
 # if the controller fails (e.g. it refuses the plant's model), stop the plant instead of
@@ -125,21 +134,35 @@ while kill -0 "$plant_pid" 2>/dev/null; do
     ctrl_done=1
     [ "$crc" -eq 0 ] || kill -TERM "$plant_pid" 2>/dev/null || true
   fi
-  sleep 0.2
+  sleep 0.2 || true
 done
-wait "$plant_pid" || rc=$?
+# `wait` returns early when a trapped signal arrives: wait until the process is really gone
+rc=0
+while :; do
+  wait "$plant_pid" && { rc=0; break; } || rc=$?
+  kill -0 "$plant_pid" 2>/dev/null || break
+done
 if [ "$ctrl_done" -eq 0 ]; then
   # the controller stops by itself once the plant has gone; give it a moment, then ask it to
-  for _ in $(seq 50); do kill -0 "$ctrl_pid" 2>/dev/null || break; sleep 0.1; done
+  for _ in $(seq 50); do kill -0 "$ctrl_pid" 2>/dev/null || break; sleep 0.1 || true; done
   kill -TERM "$ctrl_pid" 2>/dev/null || true
-  wait "$ctrl_pid" || crc=$?
+  while :; do
+    wait "$ctrl_pid" && { crc=0; break; } || crc=$?
+    kill -0 "$ctrl_pid" 2>/dev/null || break
+  done
 fi
+# both are gone: their stderr copies end now
+wait 2>/dev/null || true
 trap - INT TERM
 
 if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then
   "$bin/controller-proc" report --out "$out"
 fi
 echo "results: $out"
+if [ "$interrupted" -eq 1 ]; then
+  echo "run.sh: interrupted; the results above are of the cycles that ran" >&2
+  exit 130
+fi
 if [ "$rc" -ne 0 ] || [ "$crc" -ne 0 ]; then
   echo "run.sh: plant exited $rc, controller exited $crc (see $out/plant.log, $out/controller.log)" >&2
   exit $(( rc != 0 ? rc : crc ))

@@ -8,7 +8,7 @@ use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Layout version of [`StateSample`] and [`TorqueSample`]. Bump on any change of either.
-pub const WIRE_VERSION: u32 = 3;
+pub const WIRE_VERSION: u32 = 4;
 
 /// Bit in [`TorqueSample::flags`]: the QP stopped at its iteration limit this cycle.
 pub const FLAG_QP_LIMIT_HIT: u32 = 1;
@@ -76,7 +76,7 @@ impl Refusal {
 /// One plant state, published by the plant at the start of cycle `seq`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_rt::StateSample::v3")]
+#[type_name("pendulum_rt::StateSample::v4")]
 pub struct StateSample {
     /// Cycle number k, starting at 0 and increasing by exactly one per cycle.
     pub seq: u64,
@@ -112,7 +112,7 @@ pub struct StateSample {
 /// The controller's answer to [`StateSample`] `seq`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_rt::TorqueSample::v3")]
+#[type_name("pendulum_rt::TorqueSample::v4")]
 pub struct TorqueSample {
     /// The `seq` of the state sample this torque answers.
     pub seq: u64,
@@ -141,6 +141,12 @@ pub struct TorqueSample {
     pub layout_version: u32,
     /// [`Refusal::code`] when [`FLAG_REFUSAL`] is set, else 0.
     pub refusal: u32,
+    /// Valid states of this session the controller skipped as stale (a newer one was queued)
+    /// since its previous answer (saturating). The plant does not count the torque sequence
+    /// numbers they leave out as lost.
+    pub skipped: u32,
+    /// Explicit padding so the layout has no implicit holes.
+    pub _reserved: u32,
 }
 
 /// Why a received sample was rejected (counted as a rejected sample, never applied).
@@ -242,6 +248,29 @@ impl StateSample {
 }
 
 impl TorqueSample {
+    /// A reply to state `s` from the controller of incarnation `incarnation`, with `flags`,
+    /// the layout version set, and every other field 0 (fill them with struct update syntax).
+    #[inline]
+    pub fn reply(s: &StateSample, incarnation: u64, flags: u32) -> Self {
+        Self {
+            seq: s.seq,
+            session: s.incarnation,
+            incarnation,
+            state_recv_ns: 0,
+            publish_ns: 0,
+            compute_ns: 0,
+            u: 0.0,
+            r: 0.0,
+            du: 0.0,
+            qp_sweeps: 0,
+            flags,
+            layout_version: WIRE_VERSION,
+            refusal: 0,
+            skipped: 0,
+            _reserved: 0,
+        }
+    }
+
     /// True for a rehearsal ([`FLAG_REHEARSAL`]).
     #[inline]
     pub fn is_rehearsal(&self) -> bool {
@@ -296,7 +325,7 @@ mod tests {
     #[test]
     fn layouts_have_no_implicit_padding() {
         assert_eq!(std::mem::size_of::<StateSample>(), 8 * 9 + 4 * 4);
-        assert_eq!(std::mem::size_of::<TorqueSample>(), 8 * 9 + 4 * 4);
+        assert_eq!(std::mem::size_of::<TorqueSample>(), 8 * 9 + 4 * 6);
     }
 
     #[test]

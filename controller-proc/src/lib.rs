@@ -44,7 +44,7 @@ use std::time::Duration;
 use anyhow::Result;
 use common::wire::{
     FLAG_QP_LIMIT_HIT, FLAG_REFUSAL, Refusal, Rejection, RejectionCounts, STAMP_SLACK_NS,
-    StateSample, TorqueSample, WIRE_VERSION,
+    StateSample, TorqueSample,
 };
 use common::{ControlLaw, ModelKind, Scenario};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
@@ -216,6 +216,8 @@ pub struct ControllerLoop {
     end: RunEnd,
     /// Sequence number of the first sample of the current session.
     pub session_first_seq: u64,
+    /// States of the session skipped as stale since the last answer.
+    skipped_since_answer: u64,
 }
 
 /// The plant incarnation being served.
@@ -281,6 +283,7 @@ impl ControllerLoop {
             died_at: None,
             end: RunEnd::Done,
             session_first_seq: 0,
+            skipped_since_answer: 0,
         })
     }
 
@@ -374,8 +377,11 @@ impl ControllerLoop {
                             });
                             if !newer {
                                 self.reject(Rejection::OutOfOrder);
-                            } else if real.replace((s, recv, new)).is_some() {
+                            } else if let Some((old, _, _)) = real.replace((s, recv, new)) {
                                 self.counters.stale_skipped += 1;
+                                if old.incarnation == s.incarnation {
+                                    self.skipped_since_answer += 1;
+                                }
                             }
                         }
                         Err(r) => self.reject(r),
@@ -387,6 +393,7 @@ impl ControllerLoop {
                 (Some((s, _, _)), Some(h)) if h.incarnation == s.incarnation && h.seq > s.seq => {
                     // the plant has moved on to the next cycle: its state is stale
                     self.counters.stale_skipped += 1;
+                    self.skipped_since_answer += 1;
                     self.echo_rehearsal(&h)?;
                 }
                 (Some((s, recv, new)), _) => {
@@ -432,19 +439,13 @@ impl ControllerLoop {
     fn refuse(&mut self, s: &StateSample, e: &ControllerError) -> Result<()> {
         let ControllerError::Mismatch { reason, .. } = e;
         let t = TorqueSample {
-            seq: s.seq,
-            session: s.incarnation,
-            incarnation: self.cfg.incarnation,
             state_recv_ns: now_ns(),
             publish_ns: now_ns(),
             compute_ns: self.cfg.period_ns,
             u: self.cfg.omega0,
-            r: 0.0,
-            du: 0.0,
             qp_sweeps: self.cfg.model.code(),
-            flags: FLAG_REFUSAL,
-            layout_version: WIRE_VERSION,
             refusal: reason.code(),
+            ..TorqueSample::reply(s, self.cfg.incarnation, FLAG_REFUSAL)
         };
         self.ports.publish_torque(&t)
     }
@@ -453,7 +454,10 @@ impl ControllerLoop {
     fn answer(&mut self, s: &StateSample, recv: u64, new_session: bool) -> Result<()> {
         if new_session {
             self.start_session(s, recv)?;
+            self.skipped_since_answer = 0;
         }
+        let skipped =
+            std::mem::take(&mut self.skipped_since_answer).min(u64::from(u32::MAX)) as u32;
         self.last_publish_ns = Some(s.publish_ns);
 
         let m = self.measurement(s);
@@ -462,10 +466,8 @@ impl ControllerLoop {
         let t1 = now_ns();
         let r = m.r;
         let compute = t1.saturating_sub(t0);
+        let flags = if a.qp_limit_hit { FLAG_QP_LIMIT_HIT } else { 0 };
         let torque = TorqueSample {
-            seq: s.seq,
-            session: s.incarnation,
-            incarnation: self.cfg.incarnation,
             state_recv_ns: recv,
             publish_ns: now_ns(),
             compute_ns: compute,
@@ -473,9 +475,8 @@ impl ControllerLoop {
             r,
             du: a.du,
             qp_sweeps: a.qp_sweeps,
-            flags: if a.qp_limit_hit { FLAG_QP_LIMIT_HIT } else { 0 },
-            layout_version: WIRE_VERSION,
-            refusal: 0,
+            skipped,
+            ..TorqueSample::reply(s, self.cfg.incarnation, flags)
         };
         self.ports.publish_torque(&torque)?;
         // bookkeeping after the torque is out: it is not on the round trip
@@ -508,19 +509,9 @@ impl ControllerLoop {
     /// (so that a slow law, e.g. a large constrained QP, never delays the real sample).
     fn echo_rehearsal(&mut self, s: &StateSample) -> Result<()> {
         let t = TorqueSample {
-            seq: s.seq,
-            session: s.incarnation,
-            incarnation: self.cfg.incarnation,
             state_recv_ns: now_ns(),
             publish_ns: now_ns(),
-            compute_ns: 0,
-            u: 0.0,
-            r: 0.0,
-            du: 0.0,
-            qp_sweeps: 0,
-            flags: common::wire::FLAG_REHEARSAL,
-            layout_version: WIRE_VERSION,
-            refusal: 0,
+            ..TorqueSample::reply(s, self.cfg.incarnation, common::wire::FLAG_REHEARSAL)
         };
         self.ports.publish_torque(&t)?;
         self.ports.prepare_publish()?;

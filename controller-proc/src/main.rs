@@ -1,6 +1,7 @@
 //! `controller-proc`: the controller process of pendulum-rt, plus the offline tools `design`
 //! and `simulate`. See `--help`.
 
+mod clean_cmd;
 mod compare_cmd;
 mod design_cmd;
 mod report_cmd;
@@ -32,6 +33,9 @@ enum Command {
     Report(report_cmd::ReportCmd),
     /// Compare the runs of several laws: compare.json, compare.md and plots.
     Compare(compare_cmd::CompareCmd),
+    /// Remove the files a domain's runs left behind (refused while a process of it is alive);
+    /// --dead: every domain whose processes are all dead.
+    Clean(clean_cmd::CleanCmd),
 }
 
 #[global_allocator]
@@ -45,6 +49,7 @@ fn main() -> ExitCode {
         Command::Run(c) => c.run(),
         Command::Report(c) => c.run(),
         Command::Compare(c) => c.run(),
+        Command::Clean(c) => c.run(),
     };
     runtime::cli::exit_status("controller-proc", result)
 }

@@ -398,6 +398,7 @@ pub fn run(cli: Cli) -> Result<bool> {
             ("safe_state_cycles", c.safe_state_cycles),
             ("saturated_cycles", c.saturated_cycles),
             ("refusals", c.refusals),
+            ("stale_skipped_by_controller", c.stale_skipped_by_controller),
             ("events_dropped", c.events_dropped),
         ],
         &hists,

@@ -292,9 +292,12 @@ pub struct Progress {
 pub struct PlantCounters {
     /// Cycles completed.
     pub cycles: u64,
-    /// Torque sequence numbers never received within one controller's session (gaps; a
-    /// controller that skips stale states after a stall leaves such gaps too).
+    /// Torque sequence numbers never received within one controller's session (gaps), less
+    /// those the controller said it skipped as stale ([`TorqueSample::skipped`]).
     pub lost_samples: u64,
+    /// Torque sequence numbers left out because the controller skipped their states as stale
+    /// after a stall (it answered a newer one).
+    pub stale_skipped_by_controller: u64,
     /// Torque samples refused (wrong layout version, non-finite, from the future).
     pub rejected_samples: u64,
     /// Cycles whose torque did not arrive before the deadline.
@@ -786,7 +789,11 @@ impl PlantLoop {
         match self.ctrl {
             Some((inc, expected, e0)) if inc == t.incarnation => {
                 if t.seq >= expected {
-                    self.counters.lost_samples += t.seq - expected;
+                    // the states the controller skipped as stale are not lost torques
+                    let gap = t.seq - expected;
+                    let skipped = u64::from(t.skipped).min(gap);
+                    self.counters.lost_samples += gap - skipped;
+                    self.counters.stale_skipped_by_controller += skipped;
                     self.ctrl = Some((inc, t.seq + 1, e0));
                 }
             }

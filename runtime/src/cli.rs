@@ -57,6 +57,10 @@ pub fn exit_status(name: &str, result: anyhow::Result<()>) -> std::process::Exit
                 || e.downcast_ref::<DesignError>().is_some();
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("{name}: error: {msg}");
+            // an iceoryx2 failure: its own name on a second, indented line, for bug reports
+            if let Some(p) = e.downcast_ref::<crate::transport::PortError>() {
+                eprintln!("    (iceoryx2: {})", p.iceoryx2);
+            }
             std::process::ExitCode::from(if usage { 2 } else { 1 })
         }
     }

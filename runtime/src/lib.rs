@@ -17,6 +17,7 @@ pub mod activity;
 pub mod cli;
 pub mod clock;
 pub mod events;
+pub mod files;
 pub mod hist;
 pub mod liveness;
 pub mod report;

@@ -47,6 +47,30 @@ pub struct RtGranted {
     pub warnings: Vec<String>,
 }
 
+/// What a run maps and must be able to lock (iceoryx2's segments, the histograms, a trace of
+/// a few hundred thousand rows): below this memory-lock limit `mlockall` is not attempted.
+pub const MLOCK_NEEDED_BYTES: u64 = 512 << 20;
+
+/// The memory-lock limit that applies to this process, bytes; `None` when it does not limit
+/// it (RLIM_INFINITY, or CAP_IPC_LOCK: effective user root).
+pub fn memlock_limit() -> Option<u64> {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } == 0 {
+        return None;
+    }
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: `r` is a valid rlimit to write into.
+    if unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut r) } != 0
+        || r.rlim_cur == libc::RLIM_INFINITY
+    {
+        return None;
+    }
+    Some(r.rlim_cur)
+}
+
 /// Applies `req` to the calling thread, then reads back what is in force. Never fails: each
 /// refused request adds a warning to [`RtGranted::warnings`] and the rest continues.
 ///
@@ -69,7 +93,18 @@ pub fn apply(req: &RtRequest) -> RtGranted {
     }
 
     let mut mlock = false;
-    if req.mlock {
+    let limit = memlock_limit();
+    if req.mlock
+        && let Some(bytes) = limit.filter(|&b| b < MLOCK_NEEDED_BYTES)
+    {
+        // MCL_FUTURE under a small limit would make every later mapping (the shared memory,
+        // the trace) fail and the process abort: do not lock at all, say why
+        warnings.push(format!(
+            "mlockall skipped: the memory-lock limit is {} KiB, below the {} MiB a run maps (raise it with `ulimit -l unlimited`, or run as root); pages may be swapped or faulted in the loop",
+            bytes / 1024,
+            MLOCK_NEEDED_BYTES >> 20
+        ));
+    } else if req.mlock {
         // SAFETY: plain system call with constant flags.
         let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
         if rc == 0 {

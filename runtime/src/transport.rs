@@ -112,12 +112,21 @@ pub fn domain_prefix(domain: &str) -> String {
     format!("iox2.{domain}.")
 }
 
-/// The iceoryx2 configuration of `domain`: `Config::default()` (no file is read) with the
-/// global prefix [`domain_prefix`] and automatic dead-node clean-up at node creation turned off
-/// (the ports do it explicitly, to count it).
+/// The iceoryx2 configuration of `domain`: `Config::default()` (no `iceoryx2.toml` is read:
+/// a site's iceoryx2 configuration does not apply to these processes) with the root path set
+/// to this user's private directory ([`crate::files::private_root`]), the global prefix
+/// [`domain_prefix`] and automatic dead-node clean-up at node creation turned off (the ports do
+/// it explicitly, to count it).
 pub fn domain_config(domain: &str) -> Result<Config> {
     validate_domain(domain)?;
     let mut cfg = Config::default();
+    // registries and sockets in a directory only this user can write (crate::files)
+    let root = crate::files::private_root()?;
+    let root_s = root.to_string_lossy();
+    cfg.global.set_root_path(
+        &iceoryx2::prelude::Path::new(root_s.as_bytes())
+            .map_err(|e| anyhow!("{root_s}: not a usable iceoryx2 root path: {e:?}"))?,
+    );
     let prefix = domain_prefix(domain);
     cfg.global.prefix = FileName::new(prefix.as_bytes())
         .map_err(|e| anyhow!("domain {domain:?}: prefix {prefix:?} is no file name: {e:?}"))?;
@@ -133,8 +142,9 @@ pub fn leftover_files(domain: &str) -> Vec<PathBuf> {
     let mut out = Vec::new();
     let shm = iceoryx2_bb_posix::config::SHARED_MEMORY_DIRECTORY.to_string();
     collect_prefixed(Path::new(&shm), &prefix, false, &mut out);
-    let root = Config::default().global.root_path().to_string();
-    collect_prefixed(Path::new(&root), &prefix, true, &mut out);
+    if let Ok(root) = crate::files::private_root() {
+        collect_prefixed(&root, &prefix, true, &mut out);
+    }
     out.sort();
     out
 }
@@ -247,6 +257,69 @@ fn service_name(s: &str) -> Result<ServiceName> {
     ServiceName::new(s).map_err(|e| anyhow!("service name {s:?}: {e:?}"))
 }
 
+/// An iceoryx2 failure told in the user's words: what happened, in which domain, what to do.
+/// The iceoryx2 error's own name is kept in [`PortError::iceoryx2`]; the processes print it
+/// on a second, indented line for bug reports.
+#[derive(Debug)]
+pub struct PortError {
+    /// What happened and what to do.
+    pub message: String,
+    /// iceoryx2's error (its `Debug` form).
+    pub iceoryx2: String,
+}
+
+impl std::fmt::Display for PortError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for PortError {}
+
+/// Translates iceoryx2 error `e` of step `what` (e.g. "the plant's publisher on
+/// pendulum/state") by process `node_name` in `domain`.
+fn port_error(domain: &str, node_name: &str, what: &str, e: &dyn Debug) -> anyhow::Error {
+    let name = format!("{e:?}");
+    let message = if name.contains("ExceedsMax") && node_name == "?" {
+        format!(
+            "domain {domain}: {what}: more processes use the domain than it allows ({MAX_NODES}): stop some, or use another --domain"
+        )
+    } else if name.contains("ExceedsMax") {
+        let me = std::process::id() as i32;
+        let pids: Vec<String> = live_nodes(domain)
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|(n, p)| n == node_name && *p != me)
+            .map(|(_, p)| format!("pid {p}"))
+            .collect();
+        format!(
+            "another {node_name} already runs in domain {domain}{}: stop it first, or give this one another --domain",
+            if pids.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", pids.join(", "))
+            }
+        )
+    } else if name.contains("Incompatible") || name.contains("VersionMismatch") {
+        format!(
+            "domain {domain}: {what}: the service was created with other settings or another sample layout (another pendulum-rt version?); stop that process, or run `controller-proc clean --domain {domain}`, or use another --domain"
+        )
+    } else if name.contains("Permission") {
+        format!(
+            "domain {domain}: {what}: no permission for the domain's files (they belong to another user); use another --domain"
+        )
+    } else {
+        format!(
+            "domain {domain}: {what} failed; if a crashed run left files behind, `controller-proc clean --domain {domain}` removes them, or use another --domain"
+        )
+    };
+    PortError {
+        message,
+        iceoryx2: name,
+    }
+    .into()
+}
+
 fn open_pubsub<T: Payload>(
     node: &Node<ipc::Service>,
     name: &str,
@@ -261,8 +334,7 @@ fn open_pubsub<T: Payload>(
         .subscriber_max_buffer_size(BUFFER)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| anyhow!("{e:?}"))
-        .with_context(|| format!("domain {domain}: open_or_create pub-sub service {name}"))
+        .map_err(|e| port_error(domain, "?", &format!("opening the service {name}"), &e))
 }
 
 fn open_event(
@@ -276,22 +348,36 @@ fn open_event(
         .max_listeners(MAX_LISTENERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
-        .map_err(|e| anyhow!("{e:?}"))
-        .with_context(|| format!("domain {domain}: open_or_create event service {name}"))
+        .map_err(|e| {
+            port_error(
+                domain,
+                "?",
+                &format!("opening the event service {name}"),
+                &e,
+            )
+        })
 }
 
 impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
     fn new(domain: &str, node_name: &str, tx: &str, rx: &str) -> Result<Self> {
         let config = domain_config(domain)?;
+        crate::files::check_not_squatted(domain)?;
         let name =
             NodeName::new(node_name).map_err(|e| anyhow!("node name {node_name:?}: {e:?}"))?;
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
-            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            // signal-hook owns SIGINT/SIGTERM (install_termination_handler): iceoryx2 must not
+            .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
-            .map_err(|e| anyhow!("{e:?}"))
-            .with_context(|| format!("domain {domain}: creating node {node_name}"))?;
+            .map_err(|e| {
+                port_error(
+                    domain,
+                    node_name,
+                    &format!("creating the {node_name}'s node"),
+                    &e,
+                )
+            })?;
 
         // Remove what a dead (e.g. SIGKILLed) process of this domain left behind, before the
         // services are opened, and count it.
@@ -308,27 +394,42 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
         let tx_event = open_event(&node, tx, domain)?;
         let rx_event = open_event(&node, rx, domain)?;
 
-        let publisher = tx_pubsub
-            .publisher_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))
-            .with_context(|| format!("domain {domain}: publisher on {tx}"))?;
+        let publisher = tx_pubsub.publisher_builder().create().map_err(|e| {
+            port_error(
+                domain,
+                node_name,
+                &format!("the {node_name}'s publisher on {tx}"),
+                &e,
+            )
+        })?;
         let subscriber = rx_pubsub
             .subscriber_builder()
             .buffer_size(BUFFER)
             .create()
-            .map_err(|e| anyhow!("{e:?}"))
-            .with_context(|| format!("domain {domain}: subscriber on {rx}"))?;
-        let notifier = tx_event
-            .notifier_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))
-            .with_context(|| format!("domain {domain}: notifier on {tx}"))?;
-        let listener = rx_event
-            .listener_builder()
-            .create()
-            .map_err(|e| anyhow!("{e:?}"))
-            .with_context(|| format!("domain {domain}: listener on {rx}"))?;
+            .map_err(|e| {
+                port_error(
+                    domain,
+                    node_name,
+                    &format!("the {node_name}'s subscriber on {rx}"),
+                    &e,
+                )
+            })?;
+        let notifier = tx_event.notifier_builder().create().map_err(|e| {
+            port_error(
+                domain,
+                node_name,
+                &format!("the {node_name}'s notifier on {tx}"),
+                &e,
+            )
+        })?;
+        let listener = rx_event.listener_builder().create().map_err(|e| {
+            port_error(
+                domain,
+                node_name,
+                &format!("the {node_name}'s listener on {rx}"),
+                &e,
+            )
+        })?;
 
         // SAFETY: only read; the listener owns and outlives the descriptor's use here.
         let listener_fd = unsafe { listener.file_descriptor().native_handle() };
@@ -698,4 +799,96 @@ mod tests {
         assert_eq!(c.global.prefix.to_string(), "iox2.abc.");
         assert!(domain_config("a b").is_err());
     }
+}
+
+/// Live nodes of `domain`: (node name, process id) of every node whose process is alive.
+/// Reads the domain's node registry (file I/O): not for the real-time path.
+pub fn live_nodes(domain: &str) -> Result<Vec<(String, i32)>> {
+    use iceoryx2::node::NodeView;
+    let config = domain_config(domain)?;
+    let mut out = Vec::new();
+    Node::<ipc::Service>::list(&config, |state| {
+        if let NodeState::Alive(view) = &state {
+            let name = view
+                .details()
+                .as_ref()
+                .map_or_else(|| "?".to_string(), |d| d.name().as_str().to_string());
+            let pid = view.id().pid::<ipc::Service>().map_or(-1, |p| p.value());
+            out.push((name, pid));
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("{e:?}"))
+    .with_context(|| format!("domain {domain}: listing its nodes"))?;
+    Ok(out)
+}
+
+/// Every domain that has files on this machine: the `<domain>` of every `iox2.<domain>.…`
+/// entry in `/dev/shm` and under the iceoryx2 root directory, sorted, each once.
+pub fn domains_with_files() -> Vec<String> {
+    let mut found = Vec::new();
+    let shm = iceoryx2_bb_posix::config::SHARED_MEMORY_DIRECTORY.to_string();
+    collect_prefixed(Path::new(&shm), "iox2.", false, &mut found);
+    if let Ok(root) = crate::files::private_root() {
+        collect_prefixed(&root, "iox2.", true, &mut found);
+    }
+    let mut domains: Vec<String> = found
+        .iter()
+        .filter_map(|p| {
+            let name = p.file_name()?.to_str()?;
+            let rest = name.strip_prefix("iox2.")?;
+            let d = rest.split('.').next()?;
+            validate_domain(d).is_ok().then(|| d.to_string())
+        })
+        .collect();
+    domains.sort();
+    domains.dedup();
+    domains
+}
+
+/// What [`clean_domain`] did.
+#[derive(Debug, Clone, Default)]
+pub struct Cleaned {
+    /// Files and directories that existed before and are gone now.
+    pub removed: Vec<PathBuf>,
+    /// Files of the domain still there (not ours to remove, or in use).
+    pub left: Vec<PathBuf>,
+}
+
+/// Removes every file of `domain` when no live process uses it: dead nodes through iceoryx2
+/// ([`cleanup_domain`]), then any file with the domain's prefix still left that this user owns.
+/// Refuses (an error naming the processes) while a node of the domain is alive.
+pub fn clean_domain(domain: &str) -> Result<Cleaned> {
+    let live = live_nodes(domain)?;
+    if !live.is_empty() {
+        let who: Vec<String> = live.iter().map(|(n, p)| format!("{n} (pid {p})")).collect();
+        bail!(
+            "domain {domain} is in use by {}: stop those processes first",
+            who.join(", ")
+        );
+    }
+    let before = leftover_files(domain);
+    cleanup_domain(domain)?;
+    // SAFETY: geteuid has no preconditions.
+    let me = unsafe { libc::geteuid() };
+    let mut rest = leftover_files(domain);
+    // deepest first, so that a directory is empty when its turn comes
+    rest.sort_by_key(|p| std::cmp::Reverse(p.components().count()));
+    for p in &rest {
+        use std::os::unix::fs::MetadataExt;
+        let Ok(m) = std::fs::symlink_metadata(p) else {
+            continue;
+        };
+        if m.uid() != me {
+            continue;
+        }
+        let _ = if m.is_dir() {
+            std::fs::remove_dir(p)
+        } else {
+            std::fs::remove_file(p)
+        };
+    }
+    let left = leftover_files(domain);
+    let removed = before.into_iter().filter(|p| !left.contains(p)).collect();
+    Ok(Cleaned { removed, left })
 }

@@ -91,6 +91,8 @@ fn torque(seq: u64) -> TorqueSample {
         flags: 0,
         layout_version: WIRE_VERSION,
         refusal: 0,
+        skipped: 0,
+        _reserved: 0,
     }
 }
 

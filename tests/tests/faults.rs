@@ -315,9 +315,15 @@ fn after_a_stall_the_controller_answers_only_the_newest_state() {
         "{}",
         pj["counters"]
     );
-    // every torque the plant never got belongs to a state the controller skipped
-    let lost = pj["counters"]["lost_samples"].as_u64().unwrap();
-    assert!(lost <= skipped, "lost {lost}, skipped {skipped}");
+    // every torque the plant never got belongs to a state the controller skipped: not lost
+    assert_eq!(pj["counters"]["lost_samples"], 0, "{}", pj["counters"]);
+    let by_ctrl = pj["counters"]["stale_skipped_by_controller"]
+        .as_u64()
+        .unwrap();
+    assert!(
+        by_ctrl >= 10 && by_ctrl <= skipped,
+        "{by_ctrl} of {skipped}"
+    );
     assert_eq!(cj["counters"]["lost_samples"], 0, "{}", cj["counters"]);
     // the controller answered the newest states only: it skipped what it did not answer
     let answered = cj["counters"]["cycles"].as_u64().unwrap();
@@ -444,6 +450,8 @@ fn corrupt_torques_are_rejected_by_reason_and_the_real_stream_is_served() {
         flags: 0,
         layout_version: WIRE_VERSION,
         refusal: 0,
+        skipped: 0,
+        _reserved: 0,
     };
     let mut served = 0;
     let deadline = Instant::now() + Duration::from_secs(20);

@@ -18,7 +18,9 @@
 //! no system call, so a `futex` here means the loop thread shared a lock with someone), or
 //! anything new. Signals delivered to the loop thread are reported too.
 //!
-//! Needs `strace` (Debian: `apt-get install strace`; `.ci/run` installs it).
+//! Needs `strace`: on a machine without it the test installs the Debian package itself
+//! (`apt-get`, as root or through `sudo -n`), so the README's test command needs nothing
+//! installed by hand.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -98,6 +100,62 @@ fn strace_available() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// Makes sure `strace` is on the PATH: on a fresh machine that lacks it, installs the Debian
+/// package with apt-get (as root, or through `sudo -n`), once per test process, so that the
+/// README's test command needs nothing installed by hand. Returns what it did, for the
+/// failure message.
+fn ensure_strace() -> Result<(), String> {
+    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    DONE.get_or_init(|| {
+        if strace_available() {
+            return Ok(());
+        }
+        // SAFETY: geteuid has no preconditions.
+        let root = unsafe { libc::geteuid() } == 0;
+        let run = |args: &[&str]| -> Result<(), String> {
+            let (prog, rest) = if root {
+                (args[0], &args[1..])
+            } else {
+                ("sudo", args)
+            };
+            let mut c = Command::new(prog);
+            if !root {
+                c.arg("-n");
+            }
+            let o = c
+                .args(rest)
+                .env("DEBIAN_FRONTEND", "noninteractive")
+                .output()
+                .map_err(|e| format!("{prog}: {e}"))?;
+            if o.status.success() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{}: {}",
+                    args.join(" "),
+                    String::from_utf8_lossy(&o.stderr).trim()
+                ))
+            }
+        };
+        eprintln!("rt_syscalls: strace is not on the PATH: installing it with apt-get");
+        run(&["apt-get", "update", "-qq"])?;
+        run(&[
+            "apt-get",
+            "install",
+            "-y",
+            "-qq",
+            "--no-install-recommends",
+            "strace",
+        ])?;
+        if strace_available() {
+            Ok(())
+        } else {
+            Err("apt-get installed strace but it is still not on the PATH".into())
+        }
+    })
+    .clone()
+}
+
 /// One traced pair at a time: the `spin` controller holds CPU 1 at SCHED_FIFO, which would
 /// starve another pair's controller pinned there.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -106,10 +164,11 @@ fn run(law: &str, wake: &str) {
     let _one = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    assert!(
-        strace_available(),
-        "this test needs strace on the PATH (Debian/Ubuntu: apt-get install strace; .ci/run installs it)"
-    );
+    if let Err(e) = ensure_strace() {
+        panic!(
+            "this test needs strace and could not install it ({e}); install it by hand: apt-get install strace"
+        );
+    }
     let (domain, out) = scratch(&format!("strace-{wake}"));
     std::fs::create_dir_all(&out).unwrap();
     let ptrace = out.join("plant.strace");

@@ -87,3 +87,71 @@ fn run_sh_refuses_bad_input_with_one_line_and_status_2() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// Ctrl-C as a terminal sends it: SIGINT to the whole process group of run.sh (run.sh, both
+/// processes and the log copies). run.sh waits for both to write their results, merges and
+/// prints the report, exits 130, and the logs are complete.
+#[test]
+fn ctrl_c_to_the_process_group_of_run_sh_still_writes_the_merged_report() {
+    use std::os::unix::process::CommandExt;
+    let _ = binaries();
+    let (domain, out) = scratch("runsh-ctrl-c");
+    let child = Command::new(workspace_root().join("scripts/run.sh"))
+        .args(["--cycles", "0", "--period-ms", "50", "--domain", &domain])
+        .args(["--out", out.to_str().unwrap()])
+        .process_group(0)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run.sh");
+    let pgid = child.id() as libc::pid_t;
+    // until the plant runs its loop (its progress lines go to plant.log)
+    let t = std::time::Instant::now();
+    while t.elapsed() < std::time::Duration::from_secs(30)
+        && !std::fs::read_to_string(out.join("plant.log")).is_ok_and(|l| l.contains("cycle "))
+    {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    // SAFETY: kill(2) on the process group we created.
+    unsafe { libc::kill(-pgid, libc::SIGINT) };
+    let o = child.wait_with_output().expect("run.sh output");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{stdout}\n{stderr}");
+    assert!(
+        out.join("report.json").exists(),
+        "no report.json\n{stdout}\n{stderr}"
+    );
+    assert!(
+        stdout.contains("pendulum-rt report") && stdout.contains("results: "),
+        "{stdout}"
+    );
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(r["interrupted"], true);
+    for log in ["plant.log", "controller.log"] {
+        let text = std::fs::read_to_string(out.join(log)).unwrap();
+        assert!(text.contains("results in"), "{log} cut short:\n{text}");
+    }
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
+}
+
+/// A bad --out is one line and status 2, like every other bad value.
+#[test]
+fn run_sh_refuses_a_bad_out_with_one_line_and_status_2() {
+    let file = std::env::temp_dir().join(format!("pendulum-rt-file-{}", std::process::id()));
+    std::fs::write(&file, b"x").unwrap();
+    for out in ["/proc/nope", file.to_str().unwrap()] {
+        let o = run_sh(&["--cycles", "5", "--out", out]);
+        let e = String::from_utf8_lossy(&o.stderr);
+        let lines: Vec<&str> = e
+            .lines()
+            .filter(|l| !l.starts_with("run.sh: building"))
+            .collect();
+        assert_eq!(o.status.code(), Some(2), "{out}: {e}");
+        assert_eq!(lines.len(), 1, "{out}: one line: {e}");
+        assert!(lines[0].contains(out), "{out}: names it: {e}");
+    }
+    let _ = std::fs::remove_file(file);
+}

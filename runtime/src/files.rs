@@ -1,0 +1,151 @@
+//! Where a domain's files live, and the checks that keep other local users from blocking or
+//! reading a run.
+//!
+//! # The private root
+//! iceoryx2 keeps its node and service registries and its event sockets under a *root path*
+//! (`/tmp/iceoryx2/` by default: a directory any local user can create first, with their own
+//! owner and mode). The processes point it, through their own iceoryx2 configuration, at a
+//! directory only the running user can write ([`private_root`]):
+//! `$XDG_RUNTIME_DIR/pendulum-rt/` when `XDG_RUNTIME_DIR` is set (a per-user 0700 directory
+//! on systemd machines), else `/tmp/pendulum-rt-<uid>/`. It is created 0700 if missing, and
+//! used only if it is a real directory (not a symlink) owned by this user with no access for
+//! group or others; anything else is refused with one line naming the path and why. A root
+//! run and a non-root run therefore never share (or break) each other's directory.
+//!
+//! # What stays in /dev/shm
+//! The shared-memory segments must live in `/dev/shm`, which every user can write. Their names
+//! start with the domain's prefix `iox2.<domain>.`; `scripts/run.sh` makes each run's domain
+//! unpredictable (a random suffix). For a predictable domain (the default `pendulum`),
+//! [`check_not_squatted`] refuses, before any node is created, a file of the domain that
+//! another user owns, naming the path and the owner: such a file (e.g. an empty or 16-byte
+//! node-counter segment created in advance) would otherwise make iceoryx2 fail or wait.
+
+use std::os::unix::fs::{DirBuilderExt, MetadataExt};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+
+/// This process's effective user id.
+pub fn euid() -> u32 {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() }
+}
+
+/// A user's name for messages: from `/etc/passwd`, else `uid N`.
+pub fn user_name(uid: u32) -> String {
+    std::fs::read_to_string("/etc/passwd")
+        .ok()
+        .and_then(|t| {
+            t.lines().find_map(|l| {
+                let f: Vec<&str> = l.split(':').collect();
+                (f.len() > 2 && f[2].parse::<u32>().ok() == Some(uid))
+                    .then(|| format!("{} (uid {uid})", f[0]))
+            })
+        })
+        .unwrap_or_else(|| format!("uid {uid}"))
+}
+
+/// Checks that `dir` is a real directory owned by this user, closed to group and others.
+fn check_private(dir: &Path) -> Result<()> {
+    let m =
+        std::fs::symlink_metadata(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+    if m.file_type().is_symlink() {
+        bail!(
+            "refusing {}: it is a symbolic link (another user may have planted it); remove it",
+            dir.display()
+        );
+    }
+    if !m.is_dir() {
+        bail!(
+            "refusing {}: it is not a directory; remove it",
+            dir.display()
+        );
+    }
+    if m.uid() != euid() {
+        bail!(
+            "refusing {}: it is owned by {}, not by this user ({}); remove it or set XDG_RUNTIME_DIR to a directory of yours",
+            dir.display(),
+            user_name(m.uid()),
+            user_name(euid())
+        );
+    }
+    if m.mode() & 0o077 != 0 {
+        bail!(
+            "refusing {}: its mode is {:04o}, open to other users; `chmod 700` it or remove it",
+            dir.display(),
+            m.mode() & 0o7777
+        );
+    }
+    Ok(())
+}
+
+/// The directory for iceoryx2's registries and sockets (see the module docs), created 0700
+/// if missing and checked; ends with `/` as iceoryx2 expects.
+pub fn private_root() -> Result<PathBuf> {
+    let base = match std::env::var_os("XDG_RUNTIME_DIR").map(PathBuf::from) {
+        Some(x) if x.is_absolute() && check_private(&x).is_ok() => x.join("pendulum-rt"),
+        _ => PathBuf::from(format!("/tmp/pendulum-rt-{}", euid())),
+    };
+    match std::fs::DirBuilder::new().mode(0o700).create(&base) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => bail!("creating {}: {e}", base.display()),
+    }
+    check_private(&base)?;
+    let mut s = base.into_os_string();
+    s.push("/");
+    Ok(PathBuf::from(s))
+}
+
+/// Refuses (one line naming the path and its owner) any file of `domain` in `/dev/shm` or
+/// under the private root that another user owns. Call before creating a node.
+pub fn check_not_squatted(domain: &str) -> Result<()> {
+    let me = euid();
+    for p in crate::transport::leftover_files(domain) {
+        if let Ok(m) = std::fs::symlink_metadata(&p)
+            && m.uid() != me
+        {
+            bail!(
+                "domain {domain}: {} belongs to {}, not to this user: another user holds this domain (or planted the file); choose another --domain",
+                p.display(),
+                user_name(m.uid())
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_private_root_is_ours_and_closed() {
+        let r = private_root().unwrap();
+        let m = std::fs::metadata(&r).unwrap();
+        assert_eq!(m.uid(), euid());
+        assert_eq!(m.mode() & 0o077, 0);
+        assert!(r.to_string_lossy().ends_with('/'));
+    }
+
+    #[test]
+    fn an_open_or_linked_directory_is_refused() {
+        let base = std::env::temp_dir().join(format!("pendulum-rt-files-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&base);
+        std::fs::create_dir_all(&base).unwrap();
+        let open = base.join("open");
+        std::fs::DirBuilder::new()
+            .mode(0o777)
+            .create(&open)
+            .unwrap();
+        std::fs::set_permissions(&open, std::os::unix::fs::PermissionsExt::from_mode(0o777))
+            .unwrap();
+        let e = check_private(&open).unwrap_err().to_string();
+        assert!(e.contains("0777") && e.contains("open"), "{e}");
+        let link = base.join("link");
+        std::os::unix::fs::symlink(&open, &link).unwrap();
+        let e = check_private(&link).unwrap_err().to_string();
+        assert!(e.contains("symbolic link"), "{e}");
+        let _ = std::fs::remove_dir_all(&base);
+    }
+}

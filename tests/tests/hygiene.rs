@@ -1,0 +1,225 @@
+//! Safe among other users and after crashes: the clean-up command, squatted file names, a
+//! small memory-lock limit, and root and non-root runs one after the other. The tests that
+//! need a second local user create one when running as root and are skipped, with a printed
+//! reason, otherwise. They run one at a time (they share the two CPUs).
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use integration_tests::*;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// A second local user for the tests (created once, as root): its name and uid.
+fn other_user() -> Option<(String, u32)> {
+    if !is_root() {
+        eprintln!("skipped: needs root to create a second local user");
+        return None;
+    }
+    let name = "pendrt-other";
+    let id = |n: &str| -> Option<u32> {
+        let o = Command::new("id").args(["-u", n]).output().ok()?;
+        String::from_utf8_lossy(&o.stdout).trim().parse().ok()
+    };
+    if id(name).is_none() {
+        let ok = Command::new("useradd")
+            .args(["--system", "--no-create-home", "--shell", "/bin/sh", name])
+            .status()
+            .is_ok_and(|s| s.success());
+        if !ok {
+            eprintln!("skipped: useradd {name} failed");
+            return None;
+        }
+    }
+    id(name).map(|u| (name.to_string(), u))
+}
+
+/// Runs `cmd` (a shell line) as `user`.
+fn as_user(user: &str, cmd: &str) -> Output {
+    Command::new("runuser")
+        .args(["-u", user, "--", "sh", "-c", cmd])
+        .output()
+        .expect("runuser")
+}
+
+fn chown_dir(dir: &Path, uid: u32) {
+    std::fs::create_dir_all(dir).unwrap();
+    let c = std::ffi::CString::new(dir.to_str().unwrap()).unwrap();
+    // SAFETY: a valid C string path; gid unchanged (-1).
+    unsafe { libc::chown(c.as_ptr(), uid, u32::MAX) };
+}
+
+#[test]
+fn clean_removes_every_file_of_a_killed_pair_and_refuses_a_live_domain() {
+    let _s = serial();
+    let (domain, out) = scratch("clean");
+    let (mut p, mut c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "0", "--period-ms", "50"],
+        &[],
+        &["--rejoin-timeout-s", "30"],
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    let during = runtime::transport::leftover_files(&domain);
+    assert!(!during.is_empty(), "a running pair has files");
+    // a live domain is refused, with the processes named
+    let o = controller(&["clean", "--domain", &domain]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("in use by") && e.contains("pid"), "{e}");
+    assert_eq!(
+        runtime::transport::leftover_files(&domain).len(),
+        during.len()
+    );
+    p.kill().unwrap();
+    c.kill().unwrap();
+    let _ = (p.wait(), c.wait());
+    assert!(
+        !runtime::transport::leftover_files(&domain).is_empty(),
+        "SIGKILL leaves files"
+    );
+    let o = controller(&["clean", "--domain", &domain]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        text.contains("removed "),
+        "it prints what it removed: {text}"
+    );
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "files left: {left:?}");
+}
+
+#[test]
+fn squatted_file_names_of_another_user_are_refused_in_time_with_the_path() {
+    let _s = serial();
+    let Some((user, _)) = other_user() else {
+        return;
+    };
+    // the names a run of this domain creates in /dev/shm (the private root is out of reach)
+    let (domain, out) = scratch("squat");
+    let (mut p, mut c) = spawn_pair(&domain, &out, &["--cycles", "0"], &[], &[]);
+    std::thread::sleep(Duration::from_secs(2));
+    let names: Vec<String> = runtime::transport::leftover_files(&domain)
+        .into_iter()
+        .filter(|f| f.starts_with("/dev/shm"))
+        .map(|f| f.display().to_string())
+        .collect();
+    p.kill().unwrap();
+    c.kill().unwrap();
+    let _ = (p.wait(), c.wait());
+    let _ = controller(&["clean", "--domain", &domain]);
+    assert!(!names.is_empty());
+    for size in [0usize, 16] {
+        let cmd: Vec<String> = names
+            .iter()
+            .map(|n| format!("head -c {size} /dev/zero > {n}"))
+            .collect();
+        let o = as_user(&user, &cmd.join(" && "));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let t = Instant::now();
+        let (p, c) = spawn_pair(
+            &domain,
+            &out,
+            &["--cycles", "5", "--peer-timeout-s", "3"],
+            &[],
+            &[],
+        );
+        let (po, co) = wait_pair(p, c);
+        let took = t.elapsed();
+        let l = logs(&po, &co);
+        assert!(
+            took < Duration::from_secs(5),
+            "{size} B: took {took:?}\n{l}"
+        );
+        assert!(
+            !po.status.success() && !co.status.success(),
+            "{size} B:\n{l}"
+        );
+        assert!(
+            l.contains("belongs to pendrt-other") && names.iter().any(|n| l.contains(n.as_str())),
+            "{size} B: the line names the path and the owner\n{l}"
+        );
+        for n in &names {
+            let _ = std::fs::remove_file(n);
+        }
+    }
+}
+
+/// Runs a short pair as `user` with `ulimit -l <memlock_kib>`, no priority flags.
+fn pair_as(user: &str, uid: u32, domain: &str, tag: &str, memlock_kib: u64) -> (Output, String) {
+    let (pb, cb) = binaries();
+    let out = std::env::temp_dir().join(format!("pendulum-rt-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    chown_dir(&out, uid);
+    let o = out.display();
+    let (pb, cb) = (pb.display(), cb.display());
+    let cmd = format!(
+        "ulimit -l {memlock_kib}; {cb} run --domain {domain} --out {o} --cycles 20 --period-ms 20 --priority 80 --cpu 1 2>{o}/c.err & {pb} --domain {domain} --out {o} --cycles 20 --period-ms 20 --priority 80 --cpu 0 2>{o}/p.err; p=$?; wait $!; c=$?; echo $p $c"
+    );
+    let r = as_user(user, &cmd);
+    let err = format!(
+        "{}\n{}",
+        std::fs::read_to_string(out.join("p.err")).unwrap_or_default(),
+        std::fs::read_to_string(out.join("c.err")).unwrap_or_default()
+    );
+    (r, err)
+}
+
+#[test]
+fn a_non_root_run_with_a_small_memlock_limit_completes_under_sched_other() {
+    let _s = serial();
+    let Some((user, uid)) = other_user() else {
+        return;
+    };
+    let domain = format!("t{}-nonroot", std::process::id());
+    let (r, err) = pair_as(&user, uid, &domain, "nonroot", 8192);
+    let status = String::from_utf8_lossy(&r.stdout);
+    assert_eq!(status.trim(), "0 0", "exit statuses\n{err}");
+    assert!(
+        err.contains("mlockall skipped"),
+        "one warning per privilege\n{err}"
+    );
+    assert!(err.contains("SCHED_FIFO 80 refused"), "{err}");
+}
+
+#[test]
+fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
+    let _s = serial();
+    let Some((user, uid)) = other_user() else {
+        return;
+    };
+    let domain = format!("t{}-mixed", std::process::id());
+    let root_run = |tag: &str| {
+        let out = std::env::temp_dir().join(format!("pendulum-rt-{tag}-{}", std::process::id()));
+        let (p, c) = spawn_pair(
+            &domain,
+            &out,
+            &["--cycles", "20", "--period-ms", "20"],
+            &[],
+            &[],
+        );
+        let (po, co) = wait_pair(p, c);
+        assert!(
+            po.status.success() && co.status.success(),
+            "{}",
+            logs(&po, &co)
+        );
+    };
+    root_run("mixed-root-1");
+    let (r, err) = pair_as(&user, uid, &domain, "mixed-user-1", 1 << 20);
+    assert_eq!(String::from_utf8_lossy(&r.stdout).trim(), "0 0", "{err}");
+    root_run("mixed-root-2");
+    let _ = Stdio::null();
+}
