@@ -364,7 +364,15 @@ pub fn run(cli: Cli) -> Result<bool> {
     done.store(true, Ordering::Relaxed);
     printer_done.store(true, Ordering::Release);
     let _ = printer.join();
-    let controller_died = watch.take().is_some_and(|w| w.peer_died());
+    let watch = watch.take();
+    let controller_died = watch.as_ref().is_some_and(|w| w.peer_died());
+    // when the watch last saw a controller process end (CLOCK_MONOTONIC ns, 0: never)
+    let controller_end_noticed_ns = watch.as_ref().map_or(0, |w| {
+        w.events()
+            .last_end_ns
+            .load(std::sync::atomic::Ordering::Relaxed)
+    });
+    drop(watch);
     let ended_lost = lp.controller_lost();
     let probe = probe.and_then(Probe::finish);
 
@@ -430,6 +438,7 @@ pub fn run(cli: Cli) -> Result<bool> {
                 "controller_loss_ms": cfg.controller_loss_ns as f64 / 1e6,
                 "ramp_ms": cfg.ramp_ns as f64 / 1e6,
                 "ended_lost": ended_lost,
+                "controller_end_noticed_ns": controller_end_noticed_ns,
                 "refusals": c.refusals,
                 "events": lp.events,
             },

@@ -104,6 +104,7 @@ fn takeover_after_sigkill(law: &str) {
         ],
     );
     sleep_s(4.0);
+    let kill_ns = now_ns();
     signal(&c1, libc::SIGKILL);
     let _ = finish(c1);
     sleep_s(0.5);
@@ -137,6 +138,27 @@ fn takeover_after_sigkill(law: &str) {
     assert!(
         take_k <= first + 2,
         "{law}: takeover at cycle {take_k}, the new controller's first sample was {first}\n{log}"
+    );
+    // the kernel tells the watch at once; the plant declares the loss at the first deadline
+    // the dead controller misses (at most a period plus the torque deadline later)
+    let noticed = s["controller_end_noticed_ns"].as_u64().unwrap();
+    let loss_t = ev
+        .iter()
+        .find(|e| e["event"] == "loss")
+        .and_then(|e| e["t_ns"].as_u64())
+        .unwrap();
+    let (notice_ms, declare_ms) = (
+        noticed.saturating_sub(kill_ns) as f64 / 1e6,
+        loss_t.saturating_sub(kill_ns) as f64 / 1e6,
+    );
+    eprintln!("{law}: SIGKILL -> end noticed {notice_ms:.3} ms, loss declared {declare_ms:.1} ms");
+    assert!(
+        noticed >= kill_ns && notice_ms < 50.0,
+        "{law}: noticed after {notice_ms} ms"
+    );
+    assert!(
+        declare_ms <= period + 50.0 + 20.0,
+        "{law}: declared after {declare_ms} ms"
     );
     let step = s["takeover_torque_step_max"].as_f64().unwrap();
     assert!(

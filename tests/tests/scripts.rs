@@ -88,6 +88,24 @@ fn run_sh_refuses_bad_input_with_one_line_and_status_2() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// Restores SIGINT's default disposition in the child before exec.
+trait DefaultSigint {
+    fn pre_exec_default_sigint(&mut self) -> &mut Self;
+}
+
+impl DefaultSigint for Command {
+    fn pre_exec_default_sigint(&mut self) -> &mut Self {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: signal(2) is async-signal-safe, as pre_exec requires.
+        unsafe {
+            self.pre_exec(|| {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                Ok(())
+            })
+        }
+    }
+}
+
 /// Ctrl-C as a terminal sends it: SIGINT to the whole process group of run.sh (run.sh, both
 /// processes and the log copies). run.sh waits for both to write their results, merges and
 /// prints the report, exits 130, and the logs are complete.
@@ -100,6 +118,9 @@ fn ctrl_c_to_the_process_group_of_run_sh_still_writes_the_merged_report() {
         .args(["--cycles", "0", "--period-ms", "50", "--domain", &domain])
         .args(["--out", out.to_str().unwrap()])
         .process_group(0)
+        // as a terminal starts it: SIGINT not ignored (a test run from a background job
+        // inherits an ignored SIGINT, and bash cannot trap a signal ignored at its start)
+        .pre_exec_default_sigint()
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
