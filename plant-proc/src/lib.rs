@@ -112,7 +112,7 @@ impl LossCause {
         }
     }
 
-    /// From [`LossCause::code`].
+    /// The cause of a wire code (1 timeout, 2 gone, 3 refused).
     pub fn from_code(c: u64) -> Option<Self> {
         match c {
             1 => Some(LossCause::Timeout),
