@@ -94,6 +94,12 @@ fn main() {
         rtt.push(now_ns() - a);
     }
     child.wait().unwrap();
+    // release the ports and the node, then remove what is left of the domain (iceoryx2 keeps
+    // its node-counter segment in /dev/shm otherwise)
+    drop((notifier, listener, ping, pong, _node));
+    if let Err(e) = runtime::transport::clean_domain(&domain) {
+        eprintln!("event_pingpong: cleaning domain {domain}: {e:#}");
+    }
     rtt.sort_unstable();
     let q = |p: f64| rtt[((rtt.len() as f64 * p) as usize).min(rtt.len() - 1)];
     println!(

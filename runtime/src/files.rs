@@ -101,10 +101,25 @@ pub fn private_root() -> Result<PathBuf> {
 /// under the private root that another user owns. Call before creating a node.
 pub fn check_not_squatted(domain: &str) -> Result<()> {
     let me = euid();
-    for p in crate::transport::leftover_files(domain) {
-        if let Ok(m) = std::fs::symlink_metadata(&p)
-            && m.uid() != me
+    let files = crate::transport::leftover_files(domain);
+    let mut idle = None;
+    for p in files {
+        let Ok(m) = std::fs::symlink_metadata(&p) else {
+            continue;
+        };
+        // an empty node-counter segment of ours, left by a process killed while it created
+        // it, would make iceoryx2 wait for its initialisation: remove it if nobody is there
+        if m.uid() == me
+            && m.len() == 0
+            && p.to_string_lossy().ends_with("global_mgmt")
+            && *idle.get_or_insert_with(|| {
+                crate::transport::live_nodes(domain).is_ok_and(|l| l.is_empty())
+            })
         {
+            let _ = std::fs::remove_file(&p);
+            continue;
+        }
+        if m.uid() != me {
             bail!(
                 "domain {domain}: {} belongs to {}, not to this user: another user holds this domain (or planted the file); choose another --domain",
                 p.display(),
