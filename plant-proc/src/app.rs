@@ -19,8 +19,12 @@ use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms
 
 /// The plant of pendulum-rt: simulates the pendulum on an absolute-time schedule, publishes
 /// its state every period over iceoryx2 and applies the controller's torque (or a safe torque
-/// when it misses the deadline). Writes trace.csv, plant.json and the plant's histograms to
-/// --out; `controller-proc report --out DIR` merges both processes' results.
+/// when it misses the deadline), supervises the controller (declares it lost and applies a
+/// safe state, lets a new controller take over) and clamps every torque to an actuator limit.
+/// Writes trace.csv, plant.json and the plant's histograms to --out; `controller-proc report
+/// --out DIR` merges both processes' results. Exit status: 0 when the run ended under
+/// control, 3 when it ended with the controller lost, 2 for a bad flag or value, 1 for any
+/// other failure.
 #[derive(Debug, Parser)]
 #[command(version, about, long_about = None)]
 pub struct Cli {
@@ -59,7 +63,9 @@ pub struct Cli {
     #[arg(long, default_value_t = 500.0)]
     ramp_ms: f64,
     /// Actuator limit, N·m: every torque is clamped to ±this before it is applied, and clamped
-    /// cycles are counted. The default is above every law's peak in the paper's scenarios.
+    /// cycles are counted. The default is above every law's peak in the paper's scenarios at
+    /// 100 ms (32.3 N·m); at 1–20 ms the predictive PID's setpoint kick reaches it for a few
+    /// cycles.
     #[arg(long, default_value_t = runtime::cli::DEFAULT_TORQUE_LIMIT)]
     torque_limit: f64,
     /// Poll for the torque this long (µs) before blocking on its event.
