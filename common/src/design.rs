@@ -587,15 +587,6 @@ impl Design {
                 .collect(),
             ppid_spectral_radius: self.ppid_closed_loop_eigenvalues[0].norm(),
             closed_loop_spectral_radius: self.closed_loop_eigenvalues[0].norm(),
-            law_spectral_radius: crate::laws::LawKind::ALL
-                .iter()
-                .map(|&k| {
-                    (
-                        k.name().to_string(),
-                        crate::laws::closed_loop_radius(k, self),
-                    )
-                })
-                .collect(),
         }
     }
 }
@@ -660,7 +651,4 @@ pub struct DesignReport {
     pub ppid_closed_loop_eigenvalues: Vec<[f64; 2]>,
     /// Largest |z| of `ppid_closed_loop_eigenvalues` (≥ 1: `ppid` is not stable here).
     pub ppid_spectral_radius: f64,
-    /// Spectral radius of each law's closed loop on the linear model, by law name
-    /// ([`crate::laws::closed_loop_radius`]; ≥ 1: that law is not stable with this design).
-    pub law_spectral_radius: std::collections::BTreeMap<String, f64>,
 }

@@ -41,8 +41,15 @@ impl DesignCmd {
     pub fn run(self) -> Result<()> {
         let d = self.design.design()?;
         let rep = d.report();
+        // each law's closed loop on the linear model (>= 1: not stable with this design)
+        let radius: std::collections::BTreeMap<&str, f64> = common::LawKind::ALL
+            .iter()
+            .map(|&k| (k.name(), common::laws::closed_loop_radius(k, &d)))
+            .collect();
         if self.json {
-            println!("{}", serde_json::to_string(&rep)?);
+            let mut v = serde_json::to_value(&rep)?;
+            v["law_spectral_radius"] = serde_json::to_value(&radius)?;
+            println!("{v}");
             return Ok(());
         }
         let dm = |rows: &[Vec<f64>]| DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j]);
@@ -100,7 +107,7 @@ impl DesignCmd {
         let laws: Vec<String> = common::LawKind::ALL
             .iter()
             .map(|k| {
-                let rho = rep.law_spectral_radius[k.name()];
+                let rho = radius[k.name()];
                 format!(
                     "{} {rho:.4} ({})",
                     k.name(),

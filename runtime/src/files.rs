@@ -16,7 +16,7 @@
 //! The shared-memory segments must live in `/dev/shm`, which every user can write. Their names
 //! start with the domain's prefix `iox2.<domain>.`; `scripts/run.sh` makes each run's domain
 //! unpredictable (a random suffix). For a predictable domain (the default `pendulum`),
-//! [`check_not_squatted`] refuses, before any node is created, a file of the domain that
+//! [`crate::transport::check_not_squatted`] refuses, before any node is created, a file of the domain that
 //! another user owns, naming the path and the owner: such a file (e.g. an empty or 16-byte
 //! node-counter segment created in advance) would otherwise make iceoryx2 fail or wait.
 
@@ -95,39 +95,6 @@ pub fn private_root() -> Result<PathBuf> {
     let mut s = base.into_os_string();
     s.push("/");
     Ok(PathBuf::from(s))
-}
-
-/// Refuses (one line naming the path and its owner) any file of `domain` in `/dev/shm` or
-/// under the private root that another user owns. Call before creating a node.
-pub fn check_not_squatted(domain: &str) -> Result<()> {
-    let me = euid();
-    let files = crate::transport::leftover_files(domain);
-    let mut idle = None;
-    for p in files {
-        let Ok(m) = std::fs::symlink_metadata(&p) else {
-            continue;
-        };
-        // an empty node-counter segment of ours, left by a process killed while it created
-        // it, would make iceoryx2 wait for its initialisation: remove it if nobody is there
-        if m.uid() == me
-            && m.len() == 0
-            && p.to_string_lossy().ends_with("global_mgmt")
-            && *idle.get_or_insert_with(|| {
-                crate::transport::live_nodes(domain).is_ok_and(|l| l.is_empty())
-            })
-        {
-            let _ = std::fs::remove_file(&p);
-            continue;
-        }
-        if m.uid() != me {
-            bail!(
-                "domain {domain}: {} belongs to {}, not to this user: another user holds this domain (or planted the file); choose another --domain",
-                p.display(),
-                user_name(m.uid())
-            );
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -361,7 +361,7 @@ fn open_event(
 impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
     fn new(domain: &str, node_name: &str, tx: &str, rx: &str) -> Result<Self> {
         let config = domain_config(domain)?;
-        crate::files::check_not_squatted(domain)?;
+        check_not_squatted(domain)?;
         let name =
             NodeName::new(node_name).map_err(|e| anyhow!("node name {node_name:?}: {e:?}"))?;
         let node = NodeBuilder::new()
@@ -891,4 +891,36 @@ pub fn clean_domain(domain: &str) -> Result<Cleaned> {
     let left = leftover_files(domain);
     let removed = before.into_iter().filter(|p| !left.contains(p)).collect();
     Ok(Cleaned { removed, left })
+}
+
+/// Refuses (one line naming the path and its owner) any file of `domain` in `/dev/shm` or
+/// under the private root that another user owns. Call before creating a node.
+pub fn check_not_squatted(domain: &str) -> Result<()> {
+    use std::os::unix::fs::MetadataExt;
+    let me = crate::files::euid();
+    let files = leftover_files(domain);
+    let mut idle = None;
+    for p in files {
+        let Ok(m) = std::fs::symlink_metadata(&p) else {
+            continue;
+        };
+        // an empty node-counter segment of ours, left by a process killed while it created
+        // it, would make iceoryx2 wait for its initialisation: remove it if nobody is there
+        if m.uid() == me
+            && m.len() == 0
+            && p.to_string_lossy().ends_with("global_mgmt")
+            && *idle.get_or_insert_with(|| live_nodes(domain).is_ok_and(|l| l.is_empty()))
+        {
+            let _ = std::fs::remove_file(&p);
+            continue;
+        }
+        if m.uid() != me {
+            bail!(
+                "domain {domain}: {} belongs to {}, not to this user: another user holds this domain (or planted the file); choose another --domain",
+                p.display(),
+                crate::files::user_name(m.uid())
+            );
+        }
+    }
+    Ok(())
 }
