@@ -462,21 +462,9 @@ fn corrupt_torques_are_rejected_by_reason_and_the_real_stream_is_served() {
     );
     let inc = 0xc0ffee;
     let torque = |s: &StateSample| TorqueSample {
-        seq: s.seq,
-        session: s.incarnation,
-        incarnation: inc,
         state_recv_ns: now_ns(),
         publish_ns: now_ns(),
-        compute_ns: 0,
-        u: 0.0,
-        r: 0.0,
-        du: 0.0,
-        qp_sweeps: 0,
-        flags: 0,
-        layout_version: WIRE_VERSION,
-        refusal: 0,
-        skipped: 0,
-        _reserved: 0,
+        ..TorqueSample::reply(s, inc, 0)
     };
     let mut served = 0;
     let deadline = Instant::now() + Duration::from_secs(20);
