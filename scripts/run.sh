@@ -34,7 +34,7 @@ both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "
 
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^set -euo/p' "$0" | grep '^#' | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }
 
 while [ $# -gt 0 ]; do

@@ -16,7 +16,7 @@ here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
 
 minutes=10 load=0 period=100 out="" pass=()
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^set -euo/p' "$0" | grep '^#' | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "soak.sh: error: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
