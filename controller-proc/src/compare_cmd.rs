@@ -239,32 +239,6 @@ impl Run {
 /// Reading the `.hlog` interval logs the runtime writes.
 mod hlog {
     use super::*;
-    use hdrhistogram::serialization::Deserializer;
-
-    /// Decodes standard base64 (with or without `=` padding).
-    pub fn base64(text: &str) -> Result<Vec<u8>> {
-        let mut out = Vec::with_capacity(text.len() * 3 / 4);
-        let (mut acc, mut bits) = (0u32, 0u32);
-        for c in text.bytes() {
-            let v = match c {
-                b'A'..=b'Z' => c - b'A',
-                b'a'..=b'z' => c - b'a' + 26,
-                b'0'..=b'9' => c - b'0' + 52,
-                b'+' => 62,
-                b'/' => 63,
-                b'=' => break,
-                _ => bail!("invalid base64 character {:?}", c as char),
-            };
-            acc = (acc << 6) | u32::from(v);
-            bits += 6;
-            if bits >= 8 {
-                bits -= 8;
-                out.push((acc >> bits) as u8);
-                acc &= (1 << bits) - 1;
-            }
-        }
-        Ok(out)
-    }
 
     /// An empty histogram with the runtime's range (1 ns .. 60 s, 3 digits).
     pub fn empty() -> Histogram<u64> {
@@ -276,32 +250,10 @@ mod hlog {
         .expect("valid bounds")
     }
 
-    /// Adds every interval tagged `tag` (or untagged) of the interval log at `path`.
+    /// Adds every interval tagged `tag` (or untagged) of the interval log at `path`
+    /// ([`runtime::hist::read_hlog_total`]).
     pub fn read(path: &Path, tag: &str) -> Result<Histogram<u64>> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading the interval log {}", path.display()))?;
-        let mut total = empty();
-        let mut de = Deserializer::new();
-        for (n, line) in text.lines().enumerate() {
-            let line = line.trim();
-            if line.is_empty() || line.starts_with('#') || line.starts_with('"') {
-                continue;
-            }
-            if let Some(rest) = line.strip_prefix("Tag=")
-                && rest.split(',').next() != Some(tag)
-            {
-                continue;
-            }
-            let b64 = line.rsplit(',').next().unwrap_or("");
-            let bytes = base64(b64).with_context(|| format!("{}:{}", path.display(), n + 1))?;
-            let h: Histogram<u64> = de
-                .deserialize(&mut &bytes[..])
-                .map_err(|e| anyhow!("{}:{}: {e:?}", path.display(), n + 1))?;
-            total
-                .add(&h)
-                .map_err(|e| anyhow!("{}:{}: {e:?}", path.display(), n + 1))?;
-        }
-        Ok(total)
+        runtime::hist::read_hlog_total(path, tag)
     }
 
     /// The summary of `h`, as the runtime computes it.
@@ -2331,16 +2283,6 @@ mod scaling {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn base64_decodes_the_standard_alphabet_with_and_without_padding() {
-        assert_eq!(hlog::base64("TWFu").unwrap(), b"Man");
-        assert_eq!(hlog::base64("TWE=").unwrap(), b"Ma");
-        assert_eq!(hlog::base64("TQ==").unwrap(), b"M");
-        assert_eq!(hlog::base64("TQ").unwrap(), b"M");
-        assert_eq!(hlog::base64("+/8=").unwrap(), [0xfb, 0xff]);
-        assert!(hlog::base64("T*==").is_err());
-    }
 
     #[test]
     fn an_interval_log_written_by_the_runtime_reads_back_exactly() {

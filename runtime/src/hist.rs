@@ -473,3 +473,69 @@ mod tests {
         assert_eq!(iv[1].0, Duration::from_nanos(10));
     }
 }
+
+/// One interval of an `.hlog` file, as read back by [`read_hlog`].
+#[derive(Debug, Clone)]
+pub struct LoggedInterval {
+    /// Its tag (the metric name), if the line has one.
+    pub tag: Option<String>,
+    /// Start, seconds after the log's start time.
+    pub start_s: f64,
+    /// Length, seconds.
+    pub length_s: f64,
+    /// The interval's histogram.
+    pub histogram: Histogram<u64>,
+}
+
+/// Reads every interval of the HdrHistogram interval log at `path` (the format
+/// [`Hist::write_hlog`] writes, and the Java tools read), with hdrhistogram's own
+/// `IntervalLogIterator` and the `base64` crate. A malformed line is an error naming the file
+/// and the entry.
+pub fn read_hlog(path: &Path) -> Result<Vec<LoggedInterval>> {
+    use base64::Engine as _;
+    use hdrhistogram::serialization::Deserializer;
+    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("reading the interval log {}", path.display()))?;
+    let mut de = Deserializer::new();
+    let mut out = Vec::new();
+    for (n, entry) in IntervalLogIterator::new(&bytes).enumerate() {
+        let entry = entry.map_err(|e| {
+            anyhow::anyhow!(
+                "{}: entry {}: not an interval log line: {e:?}",
+                path.display(),
+                n + 1
+            )
+        })?;
+        let LogEntry::Interval(ih) = entry else {
+            continue;
+        };
+        let raw = base64::engine::general_purpose::STANDARD
+            .decode(ih.encoded_histogram())
+            .with_context(|| format!("{}: entry {}: base64", path.display(), n + 1))?;
+        let histogram: Histogram<u64> = de.deserialize(&mut raw.as_slice()).map_err(|e| {
+            anyhow::anyhow!("{}: entry {}: histogram: {e:?}", path.display(), n + 1)
+        })?;
+        out.push(LoggedInterval {
+            tag: ih.tag().map(|t| t.as_str().to_string()),
+            start_s: ih.start_timestamp().as_secs_f64(),
+            length_s: ih.duration().as_secs_f64(),
+            histogram,
+        });
+    }
+    Ok(out)
+}
+
+/// The sum of the intervals of `path` tagged `tag` (or untagged), with the runtime's range.
+pub fn read_hlog_total(path: &Path, tag: &str) -> Result<Histogram<u64>> {
+    let mut total = Histogram::<u64>::new_with_bounds(LOWEST_NS, HIGHEST_NS, SIGFIG)
+        .context("histogram bounds")?;
+    for i in read_hlog(path)? {
+        if i.tag.as_deref().is_none_or(|t| t == tag) {
+            total
+                .add(&i.histogram)
+                .map_err(|e| anyhow::anyhow!("{}: adding an interval: {e:?}", path.display()))?;
+        }
+    }
+    Ok(total)
+}

@@ -1,7 +1,5 @@
 //! `hist::Hist`: summary of known values, the `.hgrm` text and the `.hlog` interval log.
 
-use hdrhistogram::serialization::Deserializer;
-use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
 use runtime::hist::{HIGHEST_NS, Hist};
 
 fn temp(name: &str) -> std::path::PathBuf {
@@ -134,47 +132,28 @@ fn hlog_written_and_readable() {
     let text = String::from_utf8(bytes.clone()).unwrap();
     assert!(text.contains("#[StartTime: "), "{text}");
     assert!(text.contains("Tag=state_latency,"), "{text}");
-    let mut de = Deserializer::new();
     let mut totals = std::collections::HashMap::new();
     let mut n = 0;
-    for e in IntervalLogIterator::new(&bytes) {
-        if let Ok(LogEntry::Interval(ih)) = e {
-            let raw = base64_decode(ih.encoded_histogram());
-            let h: hdrhistogram::Histogram<u64> = de.deserialize(&mut raw.as_slice()).unwrap();
-            *totals
-                .entry(ih.tag().map(|t| t.as_str().to_string()))
-                .or_insert(0) += h.len();
-            n += 1;
-        }
+    for i in runtime::hist::read_hlog(&path).unwrap() {
+        *totals.entry(i.tag).or_insert(0) += i.histogram.len();
+        n += 1;
     }
     assert_eq!(n, 6, "3 intervals per histogram:\n{text}");
     assert_eq!(totals[&Some("state_latency".to_string())], 30);
     assert_eq!(totals[&Some("round_trip".to_string())], 30);
 }
 
-/// Minimal standard base64 decoder (test only).
-fn base64_decode(s: &str) -> Vec<u8> {
-    let val = |c: u8| -> u32 {
-        match c {
-            b'A'..=b'Z' => (c - b'A') as u32,
-            b'a'..=b'z' => (c - b'a' + 26) as u32,
-            b'0'..=b'9' => (c - b'0' + 52) as u32,
-            b'+' => 62,
-            b'/' => 63,
-            _ => panic!("bad base64 {c}"),
-        }
-    };
-    let bytes: Vec<u8> = s.bytes().filter(|&c| c != b'=').collect();
-    let mut out = Vec::new();
-    for chunk in bytes.chunks(4) {
-        let mut acc = 0u32;
-        for (i, &c) in chunk.iter().enumerate() {
-            acc |= val(c) << (18 - 6 * i);
-        }
-        let n = chunk.len() * 6 / 8;
-        for i in 0..n {
-            out.push((acc >> (16 - 8 * i)) as u8);
-        }
-    }
-    out
+#[test]
+fn a_malformed_interval_log_is_an_error_naming_the_file() {
+    let dir = std::env::temp_dir().join(format!("hist-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("bad.hlog");
+    std::fs::write(
+        &path,
+        "#[StartTime: 1.0 (seconds since epoch)]\nTag=x,0.000,1.000,5.0,!!!not-base64\n",
+    )
+    .unwrap();
+    let e = format!("{:#}", runtime::hist::read_hlog(&path).unwrap_err());
+    assert!(e.contains("bad.hlog"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -10,41 +10,14 @@ use integration_tests::*;
 
 const CYCLES: usize = 100;
 
-/// Sums the counts of every interval of an `.hlog` file.
+/// Sums the counts of every interval of an `.hlog` file (the runtime's reader, on
+/// hdrhistogram's `IntervalLogIterator`).
 fn hlog_total(path: &Path) -> u64 {
-    use hdrhistogram::serialization::Deserializer;
-    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
-    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut total = 0;
-    let mut de = Deserializer::new();
-    for entry in IntervalLogIterator::new(&bytes) {
-        if let LogEntry::Interval(ilh) =
-            entry.unwrap_or_else(|e| panic!("{}: {e:?}", path.display()))
-        {
-            let decoded = base64_decode(ilh.encoded_histogram());
-            let h: hdrhistogram::Histogram<u64> = de
-                .deserialize(&mut decoded.as_slice())
-                .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
-            total += h.len();
-        }
-    }
-    total
-}
-
-fn base64_decode(s: &str) -> Vec<u8> {
-    const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    let mut out = Vec::new();
-    let (mut buf, mut bits) = (0u32, 0);
-    for c in s.bytes().filter(|&c| c != b'=') {
-        let v = T.iter().position(|&t| t == c).expect("base64") as u32;
-        buf = (buf << 6) | v;
-        bits += 6;
-        if bits >= 8 {
-            bits -= 8;
-            out.push((buf >> bits) as u8);
-        }
-    }
-    out
+    runtime::hist::read_hlog(path)
+        .unwrap_or_else(|e| panic!("{e:#}"))
+        .iter()
+        .map(|i| i.histogram.len())
+        .sum()
 }
 
 /// The last line of the percentile table of an `.hgrm`: its TotalCount column.
