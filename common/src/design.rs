@@ -1,4 +1,4 @@
-//! The GPC design of the paper (spec S2–S5): Wang's augmented model, the prediction matrices
+//! The GPC design of the paper (docs/CONTROL.md S2–S5): Wang's augmented model, the prediction matrices
 //! F and Φ, the unconstrained gain, the observer gain, and the predictive-PID gain match.
 //!
 //! A [`Design`] is computed once, off the real-time path; laws ([`crate::laws`]) copy what they
@@ -13,7 +13,7 @@ use serde::Serialize;
 use crate::error::{DesignError, finite};
 use crate::model::PlantParams;
 
-/// How the observer poles are chosen (spec S4.4).
+/// How the observer poles are chosen (docs/CONTROL.md S4.4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ObserverPoles {
     /// "Ten times faster" read in continuous time: p1 = p2 = exp(−10·w0·Ts). The default.
@@ -189,7 +189,7 @@ impl DesignParams {
     }
 }
 
-/// A complete design (all matrices of spec S1–S5), immutable once built.
+/// A complete design (all matrices of docs/CONTROL.md S1–S5), immutable once built.
 #[derive(Debug, Clone)]
 pub struct Design {
     /// The parameters it was built from.
@@ -243,7 +243,7 @@ pub struct Design {
     pub ppid_closed_loop_eigenvalues: [Complex<f64>; 5],
 }
 
-/// F (Np×n) and Φ (Np×Nc) of any augmented model (spec S2.3): row i of F is C A^(i+1),
+/// F (Np×n) and Φ (Np×Nc) of any augmented model (docs/CONTROL.md S2.3): row i of F is C A^(i+1),
 /// Φ[i, j] = C A^(i−j) B for i ≥ j, else 0.
 pub fn prediction_matrices(
     a: &DMatrix<f64>,
@@ -264,7 +264,7 @@ pub fn prediction_matrices(
     (f, phi)
 }
 
-/// The unconstrained GPC gain (spec S3): H = ΦᵀΦ + r·I, G = H⁻¹Φᵀ, Ky = Σ G[0, :],
+/// The unconstrained GPC gain (docs/CONTROL.md S3): H = ΦᵀΦ + r·I, G = H⁻¹Φᵀ, Ky = Σ G[0, :],
 /// Kmpc = G[0, :]·F.
 #[derive(Debug, Clone)]
 pub struct UnconstrainedGain {
@@ -329,7 +329,7 @@ pub fn c_a_pow(
     row
 }
 
-/// Γ_M (3×3) with row d = Σ_{i=0..M} C A^(i−d) (spec S5.3).
+/// Γ_M (3×3) with row d = Σ_{i=0..M} C A^(i−d) (docs/CONTROL.md S5.3).
 pub fn gamma_m(
     c: &RowVector3<f64>,
     a: &Matrix3<f64>,
@@ -347,7 +347,7 @@ pub fn gamma_m(
     g
 }
 
-/// Observer gain by Ackermann on the dual (spec S4.3): L = φ(Ap)·O⁻¹·[0, 1]ᵀ.
+/// Observer gain by Ackermann on the dual (docs/CONTROL.md S4.3): L = φ(Ap)·O⁻¹·[0, 1]ᵀ.
 pub fn ackermann_observer(
     ap: &Matrix2<f64>,
     cp: &RowVector2<f64>,

@@ -1,4 +1,4 @@
-//! Every control law of the paper behind one interface (spec S3–S6).
+//! Every control law of the paper behind one interface (docs/CONTROL.md S3–S6).
 //!
 //! A law is built once from a [`Design`] with [`build`] and then stepped with one
 //! [`Measurement`] per sample. `step` allocates nothing, never panics on finite input, and does
@@ -91,7 +91,7 @@ impl std::fmt::Display for LawKind {
     }
 }
 
-/// Amplitude and rate limits of `cgpc` (spec S6.2).
+/// Amplitude and rate limits of `cgpc` (docs/CONTROL.md S6.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Limits {
     /// Lower torque limit.
@@ -295,7 +295,7 @@ pub fn check_measurement(m: &Measurement) -> Result<(), DesignError> {
     Ok(())
 }
 
-/// The observer of spec S4 (prediction form on the 2-state plant).
+/// The observer of docs/CONTROL.md S4 (prediction form on the 2-state plant).
 #[derive(Debug, Clone)]
 pub struct Observer {
     ap: Matrix2<f64>,
@@ -705,7 +705,7 @@ impl ControlLaw for GpcOnline {
     }
 }
 
-/// Constrained GPC (spec S6) on the observer state.
+/// Constrained GPC (docs/CONTROL.md S6) on the observer state.
 #[derive(Debug)]
 struct Cgpc {
     f: DMatrix<f64>,

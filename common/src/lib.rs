@@ -2,7 +2,7 @@
 //! the Hildreth QP, the offline closed-loop simulator, statistics and the wire types.
 //!
 //! Nothing here does I/O or calls the operating system; both processes and the tests use it.
-//! The specification followed is `spec/control.md` (S1–S7), referenced in the doc comments.
+//! The math followed is `docs/CONTROL.md` (sections S1–S7), cited in the doc comments as `S…`.
 
 pub mod design;
 pub mod error;

@@ -1,4 +1,4 @@
-//! The pendulum plant of the paper (spec S1): linear models, their exact zero-order-hold
+//! The pendulum plant of the paper (docs/CONTROL.md S1): linear models, their exact zero-order-hold
 //! discretisation, and the nonlinear sin θ plant integrated with classical RK4.
 
 use nalgebra::{Matrix2, Matrix3, RowVector2, Vector2};
@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{DesignError, finite};
 
-/// Which pendulum model is used (spec S1.5).
+/// Which pendulum model is used (docs/CONTROL.md S1.5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
@@ -114,7 +114,7 @@ impl PlantParams {
         Vector2::new(0.0, 1.0)
     }
 
-    /// Exact ZOH discretisation in closed form (spec S1.4): returns (Ap, Bp).
+    /// Exact ZOH discretisation in closed form (docs/CONTROL.md S1.4): returns (Ap, Bp).
     pub fn zoh(&self) -> (Matrix2<f64>, Vector2<f64>) {
         let w = self.omega0;
         let a = w * self.ts;
@@ -156,8 +156,8 @@ impl PlantParams {
         )
     }
 
-    /// Advances the nonlinear plant by one period Ts with the torque held (spec S1.6):
-    /// classical RK4 with `substeps` equal substeps (the spec uses 10).
+    /// Advances the nonlinear plant by one period Ts with the torque held (docs/CONTROL.md S1.6):
+    /// classical RK4 with `substeps` equal substeps (docs/CONTROL.md S1.6 uses 10).
     #[inline]
     pub fn rk4_period(&self, mut x: Vector2<f64>, torque: f64, substeps: usize) -> Vector2<f64> {
         let n = substeps.max(1);
@@ -173,7 +173,7 @@ impl PlantParams {
     }
 }
 
-/// RK4 substeps per period used by the product (spec S1.6).
+/// RK4 substeps per period used by the product (docs/CONTROL.md S1.6).
 pub const RK4_SUBSTEPS: usize = 10;
 
 /// How the simulated plant advances between samples.

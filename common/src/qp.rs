@@ -1,4 +1,4 @@
-//! Hildreth's quadratic-programming procedure (Wang 2009, `QPhild`; spec S6.3).
+//! Hildreth's quadratic-programming procedure (Wang 2009, `QPhild`; docs/CONTROL.md S6.3).
 //!
 //! Solves min ½ xᵀE x + fᵀx subject to Mc x ≤ γ with E symmetric positive definite, by
 //! coordinate ascent on the dual. Everything that depends only on E and Mc (E⁻¹, P = Mc E⁻¹ Mcᵀ,

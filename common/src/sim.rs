@@ -1,4 +1,4 @@
-//! The closed-loop protocol of spec S7: reference scenarios, the per-step record, the offline
+//! The closed-loop protocol of docs/CONTROL.md S7: reference scenarios, the per-step record, the offline
 //! simulator and the tracking metrics. The two-process loop follows the same protocol, so a run
 //! without deadline misses reproduces [`simulate`] exactly.
 
@@ -154,7 +154,7 @@ pub struct Record {
     pub qp_limit_hit: bool,
 }
 
-/// Tracking metrics of spec S7.4 over a whole run (e = r − y).
+/// Tracking metrics of docs/CONTROL.md S7.4 over a whole run (e = r − y).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Metrics {
     /// Integral of absolute error, Ts·Σ|e|.
@@ -265,7 +265,7 @@ pub fn saturate(u: f64, limit: f64) -> (f64, bool) {
     }
 }
 
-/// Runs the closed loop offline for `cycles` steps from x(0) = `x0` (spec S7), without an
+/// Runs the closed loop offline for `cycles` steps from x(0) = `x0` (docs/CONTROL.md S7), without an
 /// actuator limit.
 pub fn simulate(
     plant: PlantParams,

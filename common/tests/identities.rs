@@ -1,4 +1,4 @@
-//! Identities the spec promises between laws and designs, checked over whole runs.
+//! Identities docs/CONTROL.md promises between laws and designs, checked over whole runs.
 
 use common::laws::{self, LawConfig};
 use common::sim::simulate;

@@ -19,7 +19,7 @@
 //!   out of phase): the machine's own floor;
 //! - *ratio to ppid*: a law's percentile divided by `ppid`'s same percentile (same run set);
 //! - *share of the period*: a compute percentile divided by the sample period, in %;
-//! - tracking metrics (spec S7.4, from the plant's trace, e = r − y, sample time Ts): IAE
+//! - tracking metrics (docs/CONTROL.md S7.4, from the plant's trace, e = r − y, sample time Ts): IAE
 //!   = Ts·Σ|e|, max|e|, final e, 2 % settling time (s), t10 (s), effort = Ts·Σu², max|u|, Σ|Δu|;
 //! - QP sweeps (`cgpc`): Hildreth dual sweeps per sample (a count), and the number of samples
 //!   on which the sweeps stopped at the iteration limit.

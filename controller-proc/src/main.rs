@@ -25,7 +25,7 @@ struct Cli {
 enum Command {
     /// Print the whole design (plant, augmented model, F, Φ, gains, observer, PID gains).
     Design(design_cmd::DesignCmd),
-    /// Run the closed loop offline (spec S7) and print the trace and tracking metrics.
+    /// Run the closed loop offline (docs/CONTROL.md S7) and print the trace and tracking metrics.
     Simulate(simulate_cmd::SimulateCmd),
     /// Run the controller against a running plant-proc over iceoryx2 (the real-time loop).
     Run(run_cmd::RunCmd),

@@ -287,7 +287,7 @@ pub struct Progress {
     pub misses: AtomicU64,
 }
 
-/// Counters of a run (see `spec/realtime.md` for the vocabulary).
+/// Counters of a run (the vocabulary: README, "Metrics").
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PlantCounters {
     /// Cycles completed.

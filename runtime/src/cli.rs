@@ -119,7 +119,7 @@ use common::{
     PlantParams, QpSettings, Scenario,
 };
 
-/// Pendulum model (spec S1.5).
+/// Pendulum model (docs/CONTROL.md S1.5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModelArg {
     /// The paper as printed: hanging pendulum, output θ̇ (pathological; for fidelity).

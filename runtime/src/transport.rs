@@ -77,7 +77,7 @@ pub const STATE_SERVICE: &str = "pendulum/state";
 /// Name of the controller → plant service (pub-sub of [`TorqueSample`] and its event).
 pub const TORQUE_SERVICE: &str = "pendulum/torque";
 /// Subscriber buffer per connection: samples a slow reader may fall behind without loss.
-/// Sized for the hypervisor's vCPU pauses (up to ~23 ms here, spec/realtime.md) at a 1 ms
+/// Sized for the hypervisor's vCPU pauses (up to ~23 ms seen on the VM this was measured on) at a 1 ms
 /// period with a rehearsal per cycle (two samples per cycle): 128 samples = 64 ms.
 pub const BUFFER: usize = 128;
 /// Subscribers allowed per pub-sub service (the peer plus monitoring tools).

@@ -40,7 +40,7 @@ fn run_law(law: &str, plant_extra: &[&str]) {
     let common = ["--cycles", "100", "--period-ms", "100"];
     // a torque deadline of 90 ms: this VM's hypervisor has paused a vCPU for 60 ms (a run of
     // docs/RESULTS.md), longer than the default half period; the assertion of zero misses must
-    // hold on the noisy 2-core machine (spec/realtime.md)
+    // hold on the noisy 2-core machine
     let plant_flags = [extra, &["--torque-deadline-ms", "90"][..]].concat();
     let (p, c) = spawn_pair(&domain, &out, &common, &plant_flags, &["--law", law]);
     let (po, co) = wait_pair(p, c);
