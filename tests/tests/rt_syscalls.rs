@@ -18,12 +18,13 @@
 //! no system call, so a `futex` here means the loop thread shared a lock with someone), or
 //! anything new. Signals delivered to the loop thread are reported too.
 //!
-//! Needs `strace`: on a machine without it the test installs the Debian package itself
-//! (`apt-get`, as root or through `sudo -n`), so the README's test command needs nothing
+//! Needs `strace`: on a machine without a working one the test installs the Debian package
+//! itself (`apt-get`, as root or through `sudo -n`), or unpacks it under the target directory
+//! where the system copy cannot be used, so the README's test command needs nothing
 //! installed by hand.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use integration_tests::*;
@@ -93,67 +94,107 @@ fn window(trace: &Path, rt_name: &str) -> Window {
     w
 }
 
-fn strace_available() -> bool {
-    Command::new("strace")
+fn runs(strace: &Path) -> bool {
+    Command::new(strace)
         .arg("-V")
         .output()
         .is_ok_and(|o| o.status.success())
 }
 
-/// Makes sure `strace` is on the PATH: on a fresh machine that lacks it, installs the Debian
-/// package with apt-get (as root, or through `sudo -n`), once per test process, so that the
-/// README's test command needs nothing installed by hand. Returns what it did, for the
-/// failure message.
-fn ensure_strace() -> Result<(), String> {
-    static DONE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
-    DONE.get_or_init(|| {
-        if strace_available() {
-            return Ok(());
-        }
-        // SAFETY: geteuid has no preconditions.
-        let root = unsafe { libc::geteuid() } == 0;
-        let run = |args: &[&str]| -> Result<(), String> {
-            let (prog, rest) = if root {
-                (args[0], &args[1..])
-            } else {
-                ("sudo", args)
-            };
-            let mut c = Command::new(prog);
-            if !root {
-                c.arg("-n");
+/// Runs `args` as root (directly, or through `sudo -n`); the error carries stderr.
+fn as_root(args: &[&str], cwd: &Path) -> Result<(), String> {
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { libc::geteuid() } == 0;
+    let mut c = if root {
+        Command::new(args[0])
+    } else {
+        let mut c = Command::new("sudo");
+        c.arg("-n").arg(args[0]);
+        c
+    };
+    let o = c
+        .args(&args[1..])
+        .current_dir(cwd)
+        .env("DEBIAN_FRONTEND", "noninteractive")
+        .output()
+        .map_err(|e| format!("{}: {e}", args[0]))?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{}: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&o.stderr).trim()
+        ))
+    }
+}
+
+/// A working `strace`, so that the README's test command needs nothing installed by hand:
+/// the one on the PATH; else the Debian package, installed with apt-get (as root or through
+/// `sudo -n`); else, where the system copy cannot be used (e.g. hidden by a mount), the
+/// package unpacked privately under the target directory (`apt-get download` +
+/// `dpkg-deb -x`; its libraries come with the system install). Once per test process.
+fn strace() -> Result<PathBuf, String> {
+    static FOUND: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    FOUND
+        .get_or_init(|| {
+            let system = PathBuf::from("strace");
+            if runs(&system) {
+                return Ok(system);
             }
-            let o = c
-                .args(rest)
-                .env("DEBIAN_FRONTEND", "noninteractive")
+            let dir = target_dir().join("tools").join("strace");
+            let private = dir.join("usr/bin/strace");
+            if runs(&private) {
+                return Ok(private);
+            }
+            eprintln!("rt_syscalls: no working strace: installing the Debian package");
+            let tmp = std::env::temp_dir();
+            as_root(&["apt-get", "update", "-qq"], &tmp)?;
+            as_root(
+                &[
+                    "apt-get",
+                    "install",
+                    "-y",
+                    "-qq",
+                    "--no-install-recommends",
+                    "strace",
+                ],
+                &tmp,
+            )?;
+            if runs(&system) {
+                return Ok(system);
+            }
+            std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let o = Command::new("apt-get")
+                .args(["download", "-qq", "strace"])
+                .current_dir(&dir)
                 .output()
-                .map_err(|e| format!("{prog}: {e}"))?;
-            if o.status.success() {
-                Ok(())
-            } else {
-                Err(format!(
-                    "{}: {}",
-                    args.join(" "),
+                .map_err(|e| format!("apt-get download: {e}"))?;
+            if !o.status.success() {
+                return Err(format!(
+                    "apt-get download strace: {}",
                     String::from_utf8_lossy(&o.stderr).trim()
-                ))
+                ));
             }
-        };
-        eprintln!("rt_syscalls: strace is not on the PATH: installing it with apt-get");
-        run(&["apt-get", "update", "-qq"])?;
-        run(&[
-            "apt-get",
-            "install",
-            "-y",
-            "-qq",
-            "--no-install-recommends",
-            "strace",
-        ])?;
-        if strace_available() {
-            Ok(())
-        } else {
-            Err("apt-get installed strace but it is still not on the PATH".into())
-        }
-    })
-    .clone()
+            let deb = std::fs::read_dir(&dir)
+                .map_err(|e| e.to_string())?
+                .flatten()
+                .map(|e| e.path())
+                .find(|p| p.extension().is_some_and(|x| x == "deb"))
+                .ok_or("apt-get download left no .deb")?;
+            let ok = Command::new("dpkg-deb")
+                .arg("-x")
+                .arg(&deb)
+                .arg(&dir)
+                .status()
+                .is_ok_and(|s| s.success());
+            if ok && runs(&private) {
+                Ok(private)
+            } else {
+                Err(format!("{} unpacked but does not run", private.display()))
+            }
+        })
+        .clone()
 }
 
 /// One traced pair at a time: the `spin` controller holds CPU 1 at SCHED_FIFO, which would
@@ -164,18 +205,19 @@ fn run(law: &str, wake: &str) {
     let _one = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if let Err(e) = ensure_strace() {
+    let strace = strace().unwrap_or_else(|e| {
         panic!(
             "this test needs strace and could not install it ({e}); install it by hand: apt-get install strace"
-        );
-    }
+        )
+    });
+    eprintln!("rt_syscalls: strace: {}", strace.display());
     let (domain, out) = scratch(&format!("strace-{wake}"));
     std::fs::create_dir_all(&out).unwrap();
     let ptrace = out.join("plant.strace");
     let ctrace = out.join("controller.strace");
     let wrap = |f: &Path| {
         vec![
-            "strace".to_string(),
+            strace.display().to_string(),
             "-f".to_string(),
             "-qq".to_string(),
             "-o".to_string(),
