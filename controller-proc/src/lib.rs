@@ -193,6 +193,17 @@ pub struct ControllerHists {
     pub qp_sweeps: Hist,
 }
 
+impl ControllerHists {
+    /// All three, mutable (for reserving, ticking and closing the interval logs).
+    fn all_mut(&mut self) -> [&mut Hist; 3] {
+        [
+            &mut self.state_latency,
+            &mut self.compute,
+            &mut self.qp_sweeps,
+        ]
+    }
+}
+
 /// The controller's real-time loop; all memory is allocated in [`ControllerLoop::new`].
 #[derive(Debug)]
 pub struct ControllerLoop {
@@ -257,11 +268,7 @@ impl ControllerLoop {
             compute: Hist::new("compute_ns", cap)?,
             qp_sweeps: Hist::new("qp_sweeps", cap)?,
         };
-        for h in [
-            &mut hists.state_latency,
-            &mut hists.compute,
-            &mut hists.qp_sweeps,
-        ] {
+        for h in hists.all_mut() {
             h.reserve_intervals(intervals);
         }
         let ts = cfg.period_ns as f64 / 1e9;
@@ -493,11 +500,7 @@ impl ControllerLoop {
         }
         self.counters.cycles += 1;
         let now = now_ns();
-        for h in [
-            &mut self.hists.state_latency,
-            &mut self.hists.compute,
-            &mut self.hists.qp_sweeps,
-        ] {
+        for h in self.hists.all_mut() {
             h.tick(now);
         }
         Ok(())
@@ -699,11 +702,7 @@ impl ControllerLoop {
     /// Finishes the interval logs; call after the loop.
     pub fn close(&mut self) {
         let now = now_ns();
-        for h in [
-            &mut self.hists.state_latency,
-            &mut self.hists.compute,
-            &mut self.hists.qp_sweeps,
-        ] {
+        for h in self.hists.all_mut() {
             h.close_interval(now);
         }
     }

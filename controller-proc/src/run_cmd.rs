@@ -65,15 +65,6 @@ pub struct RunCmd {
     capacity: usize,
 }
 
-fn us(flag: &str, v: f64) -> Result<u64, UsageError> {
-    if !(v.is_finite() && v >= 0.0) {
-        return Err(UsageError(format!(
-            "--{flag} {v}: must be a number of µs >= 0"
-        )));
-    }
-    Ok((v * 1e3) as u64)
-}
-
 impl RunCmd {
     /// Runs the controller.
     pub fn run(self) -> Result<()> {
@@ -87,32 +78,22 @@ impl RunCmd {
         let period_ms = self.design.model.period_ms;
         let period_ns = (period_ms * 1e6).round() as u64;
         let period_us = period_ns as f64 / 1e3;
-        let margin = match self.hybrid_margin_us {
-            Some(v) => us(
-                "hybrid-margin-us",
-                bounded(
-                    "hybrid-margin-us",
-                    v,
-                    0.0,
-                    period_us,
-                    "µs (at most the period)",
-                )?,
-            )?,
-            None => (period_ns / 5).min(800_000),
+        // a µs flag of at most the period, or its default (ns)
+        let within_period = |flag: &str, v: Option<f64>, default_ns: u64| match v {
+            Some(v) => bounded(flag, v, 0.0, period_us, "µs (at most the period)")
+                .map(|v| (v * 1e3) as u64),
+            None => Ok(default_ns),
         };
-        let spin = match self.spin_limit_us {
-            Some(v) => us(
-                "spin-limit-us",
-                bounded(
-                    "spin-limit-us",
-                    v,
-                    0.0,
-                    period_us,
-                    "µs (at most the period)",
-                )?,
-            )?,
-            None => period_ns.min(2_000_000),
-        };
+        let margin = within_period(
+            "hybrid-margin-us",
+            self.hybrid_margin_us,
+            (period_ns / 5).min(800_000),
+        )?;
+        let spin = within_period(
+            "spin-limit-us",
+            self.spin_limit_us,
+            period_ns.min(2_000_000),
+        )?;
         bounded("peer-timeout-s", self.peer_timeout_s, 1e-3, 86_400.0, "s")?;
         bounded(
             "rejoin-timeout-s",

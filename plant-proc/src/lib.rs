@@ -586,7 +586,7 @@ impl PlantLoop {
             Waited::Stop => return Ok(CycleEnd::Stop),
         };
 
-        let (u, rec_r, du, sweeps, limit, miss) = match answer {
+        let (u, rec_r, du, sweeps, limit, miss, saturated) = match answer {
             Some((t, recv)) => {
                 self.hists
                     .torque_latency
@@ -618,6 +618,7 @@ impl PlantLoop {
                     t.qp_sweeps,
                     t.flags & common::wire::FLAG_QP_LIMIT_HIT != 0,
                     false,
+                    clamped,
                 )
             }
             None => {
@@ -665,7 +666,7 @@ impl PlantLoop {
                         SafeTorque::Zero => 0.0,
                     }
                 };
-                (u, self.last_r, u - self.last_u, 0, false, true)
+                (u, self.last_r, u - self.last_u, 0, false, true, false)
             }
         };
         let row = TraceRow {
@@ -683,7 +684,7 @@ impl PlantLoop {
             },
             miss,
             lost: self.lost.is_some(),
-            saturated: !miss && u.abs() >= self.cfg.torque_limit,
+            saturated,
         };
         if self.trace.len() < self.trace.capacity() {
             self.trace.push(row);

@@ -72,7 +72,7 @@ impl EventRing {
         }
         while *seen < head {
             let slot = &self.slots[(*seen % RING_SLOTS as u64) as usize];
-            let w: Vec<u64> = slot.iter().map(|w| w.load(Ordering::Relaxed)).collect();
+            let w: [u64; 4] = std::array::from_fn(|i| slot[i].load(Ordering::Relaxed));
             // overwritten while we read it?
             if self.head.load(Ordering::Acquire) - *seen > RING_SLOTS as u64 {
                 missed += 1;
