@@ -161,6 +161,7 @@ fn takeover_after_sigkill(law: &str) {
         "{law}: declared after {declare_ms} ms"
     );
     let step = s["takeover_torque_step_max"].as_f64().unwrap();
+    eprintln!("{law}: takeover torque step {step:.4} N·m");
     assert!(
         step <= 0.1 * limit,
         "{law}: takeover torque step {step} N·m > 10 % of the limit\n{log}"
