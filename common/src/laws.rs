@@ -93,6 +93,8 @@ impl std::fmt::Display for LawKind {
 
 /// Amplitude and rate limits of `cgpc` (docs/CONTROL.md S6.2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct Limits {
     /// Lower torque limit.
     pub umin: f64,

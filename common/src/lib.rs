@@ -10,6 +10,7 @@ pub mod laws;
 pub mod model;
 pub mod qp;
 pub mod sim;
+pub mod supervision;
 pub mod wire;
 
 pub use design::{Design, DesignParams, ObserverPoles};

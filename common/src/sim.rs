@@ -10,6 +10,7 @@ use crate::model::{Plant, PlantKind, PlantParams};
 
 /// A reference trajectory r(k).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Scenario {
     /// r(k) = amplitude (the paper's Scenario 2 uses 0.5).
@@ -156,12 +157,20 @@ pub struct Record {
 
 /// Tracking metrics of docs/CONTROL.md S7.4 over a whole run (e = r − y).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct Metrics {
     /// Integral of absolute error, Ts·Σ|e|.
+    #[serde(deserialize_with = "f64_or_nan")]
+    #[cfg_attr(feature = "schema", schemars(with = "Option<f64>"))]
     pub iae: f64,
     /// max |e|.
+    #[serde(deserialize_with = "f64_or_nan")]
+    #[cfg_attr(feature = "schema", schemars(with = "Option<f64>"))]
     pub max_abs_e: f64,
     /// e at the last step.
+    #[serde(deserialize_with = "f64_or_nan")]
+    #[cfg_attr(feature = "schema", schemars(with = "Option<f64>"))]
     pub final_e: f64,
     /// 2 % settling time, s: the first t after which |e| ≤ 0.02·|r_final| holds to the end
     /// (band 0.02·max|r| when r_final = 0); `None` if never settled.
@@ -169,11 +178,22 @@ pub struct Metrics {
     /// First t with |y| ≥ 0.1·|r_final|; `None` if never reached.
     pub t10: Option<f64>,
     /// Control effort Ts·Σu².
+    #[serde(deserialize_with = "f64_or_nan")]
+    #[cfg_attr(feature = "schema", schemars(with = "Option<f64>"))]
     pub effort: f64,
     /// max |u|.
+    #[serde(deserialize_with = "f64_or_nan")]
+    #[cfg_attr(feature = "schema", schemars(with = "Option<f64>"))]
     pub max_abs_u: f64,
     /// Σ|Δu|.
+    #[serde(deserialize_with = "f64_or_nan")]
+    #[cfg_attr(feature = "schema", schemars(with = "Option<f64>"))]
     pub sum_abs_du: f64,
+}
+
+/// Reads a metric that a diverged run wrote as `null` (JSON has no NaN or infinity) back as NaN.
+fn f64_or_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 impl Metrics {

@@ -172,6 +172,8 @@ pub enum Rejection {
 /// Rejected samples by reason ([`Rejection`]); every received sample that is not used is
 /// counted in exactly one of these or in a counter of its own (late, stale, rehearsal).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct RejectionCounts {
     /// Wrong `layout_version`.
     pub layout_version: u64,

@@ -43,8 +43,7 @@ use std::time::Duration;
 
 use anyhow::Result;
 use common::wire::{
-    FLAG_QP_LIMIT_HIT, FLAG_REFUSAL, Refusal, Rejection, RejectionCounts, STAMP_SLACK_NS,
-    StateSample, TorqueSample,
+    FLAG_QP_LIMIT_HIT, FLAG_REFUSAL, Refusal, Rejection, STAMP_SLACK_NS, StateSample, TorqueSample,
 };
 use common::{ControlLaw, ModelKind, Scenario};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
@@ -141,37 +140,7 @@ pub struct ControllerConfig {
     pub law_rehearsal: bool,
 }
 
-/// Counters of a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct ControllerCounters {
-    /// Samples answered.
-    pub cycles: u64,
-    /// State sequence numbers never received (gaps).
-    pub lost_samples: u64,
-    /// State samples refused (layout version, non-finite, duplicate or out of order).
-    pub rejected_samples: u64,
-    /// Hybrid wake-ups that fell back to blocking.
-    pub hybrid_fallbacks: u64,
-    /// Samples on which the QP hit its iteration limit.
-    pub qp_limit_hits: u64,
-    /// Rehearsals answered.
-    pub rehearsals: u64,
-    /// Rehearsals on which the law was rehearsed.
-    pub law_rehearsals: u64,
-    /// Rehearsals on which the law was not rehearsed because its previous step took more
-    /// than a quarter of the time left until the next sample.
-    pub law_rehearsals_skipped: u64,
-    /// Plant incarnations served (sessions started).
-    pub sessions: u64,
-    /// Sessions that joined a running plant and resumed the law from its state and torque.
-    pub resumes: u64,
-    /// Valid states not answered because a newer one was already queued (after a stall).
-    pub stale_skipped: u64,
-    /// Plant processes found dead (killed or crashed) during the run.
-    pub plant_deaths: u64,
-    /// Rejected samples by reason (their sum is `rejected_samples`).
-    pub rejected: RejectionCounts,
-}
+pub use runtime::report::ControllerCounters;
 
 /// How waiting for a sample ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -715,5 +684,30 @@ impl ControllerLoop {
     /// The configuration.
     pub fn config(&self) -> &ControllerConfig {
         &self.cfg
+    }
+}
+
+impl runtime::lifecycle::RtLoop for ControllerLoop {
+    type End = RunEnd;
+
+    fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool> {
+        self.ports.wait_for_peer(timeout, stop)
+    }
+
+    fn watch_peer(&mut self, events: Arc<PeerEvents>) {
+        self.watch_plant(events);
+    }
+
+    fn warm_up(&mut self) -> Result<()> {
+        self.peer_seen();
+        self.ports.warm_up()
+    }
+
+    fn run(&mut self) -> Result<RunEnd> {
+        ControllerLoop::run(self)
+    }
+
+    fn close(&mut self) {
+        ControllerLoop::close(self);
     }
 }

@@ -8,7 +8,10 @@ use clap::Args;
 use common::laws;
 use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
 use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError, bounded};
-use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms, write_json};
+use runtime::report::{
+    ControllerHistograms, ControllerInfo, ControllerReport, QpReport, prepare_out_dir,
+    write_histograms, write_json,
+};
 
 /// Flags of `run`.
 #[derive(Debug, Args)]
@@ -142,7 +145,7 @@ impl RunCmd {
             return Ok(());
         }
 
-        let mut facts = runtime::report::rt_startup("controller", &self.rt.request());
+        let mut facts = runtime::lifecycle::rt_startup("controller", &self.rt.request());
         // warm the law's code and data once, then start from a clean state
         let _ = law.step(&common::Measurement {
             r: 0.0,
@@ -160,34 +163,20 @@ impl RunCmd {
             })?;
         let cleaned = ports.startup_cleanup();
         let mut lp = ControllerLoop::new(lc, ports, law)?;
-        let mut interrupted = runtime::report::await_peer(
+        let mut outcome = runtime::lifecycle::drive(
             &mut facts,
+            &mut lp,
             cleaned,
-            "plant",
             &self.rt.domain,
+            "plant",
             self.peer_timeout_s,
-            |t, stop| lp.ports().wait_for_peer(t, stop),
+            |_| Ok(()),
         )?;
-        let mut time = LoopTime::default();
-        let mut loop_error = None;
-        let mut watch = None;
-        if !interrupted {
-            lp.peer_seen();
-            lp.ports().warm_up()?;
-            let w = runtime::liveness::PeerWatch::start(&self.rt.domain, "plant")?;
-            lp.watch_plant(w.events());
-            watch = Some(w);
-            runtime::rtalloc::enable_pool_for_this_thread();
-            time = LoopTime::start("controller");
-            match lp.run() {
-                Ok(end) => interrupted = end == controller_proc::RunEnd::Signal,
-                Err(e) => loop_error = Some(e),
-            }
-            time.stop();
-            runtime::rtalloc::disable_pool_for_this_thread();
-            lp.close();
-        }
-
+        let (interrupted, loop_error) = match outcome.end.take() {
+            None => (true, None),
+            Some(Ok(end)) => (end == controller_proc::RunEnd::Signal, None),
+            Some(Err(e)) => (false, Some(e)),
+        };
         if loop_error.as_ref().is_some_and(|e| {
             e.downcast_ref::<controller_proc::ControllerError>()
                 .is_some()
@@ -195,7 +184,7 @@ impl RunCmd {
             // the refusal was sent to the plant: keep the ports a moment so it arrives
             std::thread::sleep(Duration::from_nanos(period_ns.min(200_000_000)));
         }
-        drop(watch.take());
+        drop(outcome.watch.take());
         let plant_died = lp.plant_died();
 
         // results, off the real-time path (also after a fatal loop error: nothing is lost)
@@ -207,50 +196,36 @@ impl RunCmd {
         ];
         write_histograms(out, &hists)?;
         let c = lp.counters;
-        let qp_sweeps = lp.hists.qp_sweeps.summary();
-        let report = ProcessReport::new(
-            facts,
-            &[
-                ("cycles", c.cycles),
-                ("lost_samples", c.lost_samples),
-                ("rejected_samples", c.rejected_samples),
-                ("hybrid_fallbacks", c.hybrid_fallbacks),
-                ("qp_limit_hits", c.qp_limit_hits),
-                ("rehearsals", c.rehearsals),
-                ("law_rehearsals", c.law_rehearsals),
-                ("law_rehearsals_skipped", c.law_rehearsals_skipped),
-                ("sessions", c.sessions),
-                ("resumes", c.resumes),
-                ("stale_skipped", c.stale_skipped),
-                ("plant_deaths", c.plant_deaths),
-            ],
-            &[&lp.hists.state_latency, &lp.hists.compute],
-            time,
-            interrupted,
-            serde_json::json!({
-                "law": lp.law_name(),
-                "model": d.params.plant.model.name(),
-                "scenario": scenario.name(),
-                "scenario_params": scenario,
-                "period_ns": period_ns,
-                "wake_mode": self.wake.name(),
-                "hybrid_margin_ns": margin,
-                "spin_limit_ns": spin,
-                "law_rehearsal": !self.no_law_rehearsal,
-                "design": d.report(),
-                "limits": cfg.limits,
-                "qp": { "sweeps": qp_sweeps, "limit_hits": c.qp_limit_hits, "max_iter": cfg.qp.max_iter, "tol": cfg.qp.tol },
-                "error": loop_error.as_ref().map(|e| format!("{e:#}")),
-                "rejected": c.rejected,
-                "incarnation": format!("{:016x}", lp.config().incarnation),
-                "closed_loop_spectral_radius": radius,
-                "allow_unstable": self.design.allow_unstable,
-                "sessions": c.sessions,
-                "session_first_seq": lp.session_first_seq,
-                "stale_skipped": c.stale_skipped,
-                "plant_died": plant_died,
-            }),
-        );
+        let histograms = ControllerHistograms {
+            state_latency_ns: lp.hists.state_latency.summary(),
+            compute_ns: lp.hists.compute.summary(),
+        };
+        let info = ControllerInfo {
+            law: lp.law_name().into(),
+            model: d.params.plant.model.name().into(),
+            scenario: scenario.name().into(),
+            scenario_params: scenario,
+            period_ns,
+            wake_mode: self.wake.name().into(),
+            hybrid_margin_ns: margin,
+            spin_limit_ns: spin,
+            law_rehearsal: !self.no_law_rehearsal,
+            design: serde_json::to_value(d.report())?,
+            limits: cfg.limits,
+            qp: QpReport {
+                sweeps: lp.hists.qp_sweeps.summary(),
+                limit_hits: c.qp_limit_hits,
+                max_iter: cfg.qp.max_iter,
+                tol: cfg.qp.tol,
+            },
+            error: loop_error.as_ref().map(|e| format!("{e:#}")),
+            incarnation: format!("{:016x}", lp.config().incarnation),
+            closed_loop_spectral_radius: Some(radius),
+            allow_unstable: self.design.allow_unstable,
+            session_first_seq: lp.session_first_seq,
+            plant_died,
+        };
+        let report = ControllerReport::new(facts, c, histograms, outcome.time, interrupted, info);
         write_json(&out.join("controller.json"), &report)?;
         eprintln!(
             "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped{}; results in {}",

@@ -15,7 +15,10 @@ use plant_proc::{
 };
 use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError, bounded};
 use runtime::events::EventRing;
-use runtime::report::{LoopTime, ProcessReport, prepare_out_dir, write_histograms, write_json};
+use runtime::report::{
+    PlantHistograms, PlantInfo, PlantReport, SupervisorReport, prepare_out_dir, write_histograms,
+    write_json,
+};
 
 /// The plant of pendulum-rt: simulates the pendulum on an absolute-time schedule, publishes
 /// its state every period over iceoryx2 and applies the controller's torque (or a safe torque
@@ -95,6 +98,10 @@ pub struct Cli {
     /// With --cycles 0: trace rows kept (the histograms count every cycle regardless).
     #[arg(long, default_value_t = 1_000_000)]
     capacity: usize,
+    /// Fault injection for tests: the loop fails with an error at this cycle (the results
+    /// must still be written).
+    #[arg(long, hide = true, default_value_t = 0)]
+    inject_loop_error_at: u64,
 }
 
 fn ms_to_ns(flag: &str, ms: f64) -> Result<u64, UsageError> {
@@ -189,6 +196,7 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
         ramp_ns: (ramp_ms * 1e6).round() as u64,
         incarnation: runtime::liveness::new_incarnation(),
         capacity,
+        fail_at_cycle: cli.inject_loop_error_at,
     })
 }
 
@@ -284,7 +292,8 @@ fn event_printer(
 }
 
 /// Runs the plant for the parsed command line. `Ok(true)`: the run ended with the controller
-/// lost (exit status 3).
+/// lost (exit status 3). Once the loop has run, the results are written whatever its end (a
+/// loop error included), then the error is returned.
 pub fn run(cli: Cli) -> Result<bool> {
     // from here on SIGINT/SIGTERM only set a flag: the run stops cleanly at any moment
     runtime::transport::install_termination_handler()?;
@@ -295,7 +304,7 @@ pub fn run(cli: Cli) -> Result<bool> {
         return Ok(false);
     }
 
-    let mut facts = runtime::report::rt_startup("plant", &cli.rt.request());
+    let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)
         .with_context(|| format!("opening the plant's ports in domain {:?}", cli.rt.domain))?;
     let cleaned = ports.startup_cleanup();
@@ -320,57 +329,45 @@ pub fn run(cli: Cli) -> Result<bool> {
         Arc::clone(&printer_done),
         on_loss_line,
     );
-    let mut interrupted = runtime::report::await_peer(
-        &mut facts,
-        cleaned,
-        "controller",
-        &cli.rt.domain,
-        cli.peer_timeout_s,
-        |t, stop| lp.ports().wait_for_peer(t, stop),
-    )?;
-
     let done = Arc::new(AtomicBool::new(false));
     let mut probe = None;
-    let mut time = LoopTime::default();
-    let mut watch = None;
-    if !interrupted {
-        // the controller's end (exit or death) is signalled by the kernel to the watch, which
-        // also removes a dead controller's ports; the loop sees them gone at its next miss
-        let w = runtime::liveness::PeerWatch::start(&cli.rt.domain, "controller")?;
-        lp.watch_controller(w.events());
-        watch = Some(w);
-        let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
-        t0_shared.store(t0, Ordering::Relaxed);
-        lp.ports().warm_up()?;
-        lp.start_at(t0)?;
-        if !cli.no_probe {
-            probe = Some(Probe::start(
-                cli.rt.request(),
-                t0,
-                cfg.period_ns,
-                cfg.cycles,
-                cfg.capacity,
-            )?);
-        }
-        if cli.progress_s > 0.0 {
-            progress_thread(
-                Arc::clone(&progress),
-                cli.progress_s,
-                cfg.cycles,
-                Arc::clone(&done),
-            );
-        }
-        runtime::rtalloc::enable_pool_for_this_thread();
-        time = LoopTime::start("plant");
-        interrupted = lp.run()?;
-        time.stop();
-        runtime::rtalloc::disable_pool_for_this_thread();
-        lp.close();
-    }
+    let outcome = runtime::lifecycle::drive(
+        &mut facts,
+        &mut lp,
+        cleaned,
+        &cli.rt.domain,
+        "controller",
+        cli.peer_timeout_s,
+        |lp| {
+            let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
+            t0_shared.store(t0, Ordering::Relaxed);
+            lp.start_at(t0)?;
+            if !cli.no_probe {
+                probe = Some(Probe::start(
+                    cli.rt.request(),
+                    t0,
+                    cfg.period_ns,
+                    cfg.cycles,
+                    cfg.capacity,
+                )?);
+            }
+            if cli.progress_s > 0.0 {
+                progress_thread(
+                    Arc::clone(&progress),
+                    cli.progress_s,
+                    cfg.cycles,
+                    Arc::clone(&done),
+                );
+            }
+            Ok(())
+        },
+    );
     done.store(true, Ordering::Relaxed);
     printer_done.store(true, Ordering::Release);
     let _ = printer.join();
-    let watch = watch.take();
+    let probe = probe.and_then(Probe::finish);
+    let mut outcome = outcome?;
+    let watch = outcome.watch.take();
     let controller_died = watch.as_ref().is_some_and(|w| w.peer_died());
     // when the watch last saw a controller process end (CLOCK_MONOTONIC ns, 0: never)
     let controller_end_noticed_ns = watch.as_ref().map_or(0, |w| {
@@ -380,9 +377,13 @@ pub fn run(cli: Cli) -> Result<bool> {
     });
     drop(watch);
     let ended_lost = lp.controller_lost();
-    let probe = probe.and_then(Probe::finish);
+    let (interrupted, loop_error) = match outcome.end {
+        None => (true, None),
+        Some(Ok(signal)) => (signal, None),
+        Some(Err(e)) => (false, Some(e)),
+    };
 
-    // results, off the real-time path
+    // results, off the real-time path, whatever the loop's end
     let out = &cli.out;
     std::fs::write(out.join("trace.csv"), trace_csv(&lp.trace))
         .with_context(|| format!("writing {}/trace.csv", out.display()))?;
@@ -394,62 +395,45 @@ pub fn run(cli: Cli) -> Result<bool> {
     let c = lp.counters;
     let records: Vec<common::Record> = lp.trace.iter().map(|r| r.rec).collect();
     let metrics = Metrics::from_records(&records, cfg.plant.ts);
-    let report = ProcessReport::new(
-        facts,
-        &[
-            ("cycles", c.cycles),
-            ("lost_samples", c.lost_samples),
-            ("rejected_samples", c.rejected_samples),
-            ("deadline_misses", c.deadline_misses),
-            ("safe_torque_cycles", c.safe_torque_cycles),
-            ("overruns", c.overruns),
-            ("late_torques", c.late_torques),
-            ("trace_rows_dropped", c.trace_rows_dropped),
-            ("rehearsals", c.rehearsals),
-            ("rehearsals_unanswered", c.rehearsals_unanswered),
-            ("controller_losses", c.controller_losses),
-            ("takeovers", c.takeovers),
-            ("safe_state_cycles", c.safe_state_cycles),
-            ("saturated_cycles", c.saturated_cycles),
-            ("refusals", c.refusals),
-            ("stale_skipped_by_controller", c.stale_skipped_by_controller),
-            ("events_dropped", c.events_dropped),
-        ],
-        &hists,
-        time,
-        interrupted,
-        serde_json::json!({
-            "model": cfg.plant.model.name(),
-            "plant": cfg.kind.name(),
-            "omega0": cfg.plant.omega0,
-            "period_ns": cfg.period_ns,
-            "torque_deadline_ns": cfg.torque_deadline_ns,
-            "safe_torque": cfg.safe_torque,
-            "rehearsal_ns": cfg.rehearsal_ns,
-            "x0": cfg.x0,
-            "metrics": metrics,
-            "probe_rt": probe.as_ref().map(|(_, g)| g),
-            "controller_died": controller_died,
-            "incarnation": format!("{:016x}", cfg.incarnation),
-            "rejected": c.rejected,
-            "supervisor": {
-                "controller_losses": c.controller_losses,
-                "takeovers": c.takeovers,
-                "takeover_torque_step_max": lp.takeover_step_max,
-                "loss_detect_ms_max": lp.loss_detect_ns_max as f64 / 1e6,
-                "safe_state_cycles": c.safe_state_cycles,
-                "saturated_cycles": c.saturated_cycles,
-                "torque_limit": cfg.torque_limit,
-                "on_loss": cfg.on_loss,
-                "controller_loss_ms": cfg.controller_loss_ns as f64 / 1e6,
-                "ramp_ms": cfg.ramp_ns as f64 / 1e6,
-                "ended_lost": ended_lost,
-                "controller_end_noticed_ns": controller_end_noticed_ns,
-                "refusals": c.refusals,
-                "events": lp.events,
-            },
-        }),
-    );
+    let h = &lp.hists;
+    let histograms = PlantHistograms {
+        wake_lateness_ns: h.wake_lateness.summary(),
+        period_jitter_ns: h.period_jitter.summary(),
+        torque_latency_ns: h.torque_latency.summary(),
+        round_trip_ns: h.round_trip.summary(),
+        probe_wake_lateness_ns: probe.as_ref().map(|(h, _)| h.summary()),
+    };
+    let info = PlantInfo {
+        model: cfg.plant.model.name().into(),
+        plant: cfg.kind.name().into(),
+        omega0: cfg.plant.omega0,
+        period_ns: cfg.period_ns,
+        torque_deadline_ns: cfg.torque_deadline_ns,
+        safe_torque: cfg.safe_torque.name().into(),
+        rehearsal_ns: cfg.rehearsal_ns,
+        x0: cfg.x0,
+        metrics,
+        probe_rt: probe.as_ref().map(|(_, g)| g.clone()),
+        controller_died,
+        incarnation: format!("{:016x}", cfg.incarnation),
+        supervisor: SupervisorReport {
+            controller_losses: c.controller_losses,
+            takeovers: c.takeovers,
+            takeover_torque_step_max: lp.takeover_step_max,
+            loss_detect_ms_max: lp.loss_detect_ns_max as f64 / 1e6,
+            safe_state_cycles: c.safe_state_cycles,
+            saturated_cycles: c.saturated_cycles,
+            torque_limit: cfg.torque_limit,
+            on_loss: cfg.on_loss.name().into(),
+            controller_loss_ms: cfg.controller_loss_ns as f64 / 1e6,
+            ramp_ms: cfg.ramp_ns as f64 / 1e6,
+            ended_lost,
+            controller_end_noticed_ns,
+            refusals: c.refusals,
+            events: lp.events.clone(),
+        },
+    };
+    let report = PlantReport::new(facts, c, histograms, outcome.time, interrupted, info);
     write_json(&out.join("plant.json"), &report)?;
     if ended_lost {
         eprintln!(
@@ -471,5 +455,12 @@ pub fn run(cli: Cli) -> Result<bool> {
         if interrupted { " (interrupted)" } else { "" },
         out.display()
     );
+    if let Some(e) = loop_error {
+        return Err(e.context(format!(
+            "the plant's loop failed after {} cycles (its results are in {})",
+            c.cycles,
+            out.display()
+        )));
+    }
     Ok(ended_lost)
 }

@@ -49,8 +49,7 @@ use std::time::Duration;
 use anyhow::Result;
 use common::sim::Record;
 use common::wire::{
-    FLAG_REFUSAL, Rejection, RejectionCounts, STAMP_SLACK_NS, StateSample, TorqueSample,
-    WIRE_VERSION,
+    FLAG_REFUSAL, Rejection, STAMP_SLACK_NS, StateSample, TorqueSample, WIRE_VERSION,
 };
 use common::{Plant, PlantKind, PlantParams};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
@@ -66,6 +65,16 @@ pub enum SafeTorque {
     Hold,
     /// Apply zero torque.
     Zero,
+}
+
+impl SafeTorque {
+    /// CLI name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SafeTorque::Hold => "hold",
+            SafeTorque::Zero => "zero",
+        }
+    }
 }
 
 /// The safe state once the controller is lost (IEC 61800-5-2 vocabulary).
@@ -91,87 +100,7 @@ impl OnLoss {
     }
 }
 
-/// Why the controller was declared lost.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LossCause {
-    /// No accepted torque for the loss time.
-    Timeout,
-    /// Its torque publisher is gone (it exited, or died and was cleaned up).
-    Gone,
-    /// It refused this plant.
-    Refused,
-}
-
-impl LossCause {
-    fn code(self) -> u64 {
-        match self {
-            LossCause::Timeout => 1,
-            LossCause::Gone => 2,
-            LossCause::Refused => 3,
-        }
-    }
-
-    /// The cause of a wire code (1 timeout, 2 gone, 3 refused).
-    pub fn from_code(c: u64) -> Option<Self> {
-        match c {
-            1 => Some(LossCause::Timeout),
-            2 => Some(LossCause::Gone),
-            3 => Some(LossCause::Refused),
-            _ => None,
-        }
-    }
-
-    /// In words.
-    pub fn what(self) -> &'static str {
-        match self {
-            LossCause::Timeout => "no accepted torque for the loss time",
-            LossCause::Gone => "its torque publisher is gone (it exited or was killed)",
-            LossCause::Refused => "it refused this plant",
-        }
-    }
-}
-
-/// A supervision event, kept for the report and handed to the printer thread.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-#[serde(tag = "event", rename_all = "kebab-case")]
-pub enum SupervisorEvent {
-    /// The controller was declared lost at cycle `k`.
-    Loss {
-        /// Cycle.
-        k: u64,
-        /// CLOCK_MONOTONIC time of the declaration, ns.
-        t_ns: u64,
-        /// Why.
-        cause: LossCause,
-        /// Time since the last accepted torque was received, ns.
-        since_accept_ns: u64,
-    },
-    /// A controller took over at cycle `k`.
-    Takeover {
-        /// Cycle.
-        k: u64,
-        /// CLOCK_MONOTONIC time, ns.
-        t_ns: u64,
-        /// |first applied torque − torque applied in the cycle before|, N·m.
-        step: f64,
-        /// The controller's incarnation.
-        incarnation: u64,
-    },
-    /// The controller refused this plant.
-    Refusal {
-        /// Cycle.
-        k: u64,
-        /// [`common::wire::Refusal::code`].
-        reason: u32,
-        /// The controller's model code.
-        model: u32,
-        /// The controller's period, ns.
-        period_ns: u64,
-        /// The controller's w0.
-        omega0: f64,
-    },
-}
+pub use common::supervision::{LossCause, SupervisorEvent};
 
 /// Event kinds on the [`EventRing`].
 pub mod event_kind {
@@ -184,39 +113,38 @@ pub mod event_kind {
     pub const REFUSAL: u64 = 3;
 }
 
-impl SupervisorEvent {
-    fn raw(&self) -> RawEvent {
-        match *self {
-            SupervisorEvent::Loss {
-                k,
-                t_ns,
-                cause,
-                since_accept_ns,
-            } => RawEvent {
-                kind: event_kind::LOSS,
-                a: k,
-                b: t_ns,
-                c: cause.code() | ((since_accept_ns / 1000) << 8),
-            },
-            SupervisorEvent::Takeover { k, t_ns, step, .. } => RawEvent {
-                kind: event_kind::TAKEOVER,
-                a: k,
-                b: t_ns,
-                c: step.to_bits(),
-            },
-            SupervisorEvent::Refusal {
-                reason,
-                model,
-                period_ns,
-                omega0,
-                ..
-            } => RawEvent {
-                kind: event_kind::REFUSAL,
-                a: u64::from(reason) | (u64::from(model) << 32),
-                b: period_ns,
-                c: omega0.to_bits(),
-            },
-        }
+/// The event as the four words of the [`EventRing`].
+fn raw_event(e: &SupervisorEvent) -> RawEvent {
+    match *e {
+        SupervisorEvent::Loss {
+            k,
+            t_ns,
+            cause,
+            since_accept_ns,
+        } => RawEvent {
+            kind: event_kind::LOSS,
+            a: k,
+            b: t_ns,
+            c: cause.code() | ((since_accept_ns / 1000) << 8),
+        },
+        SupervisorEvent::Takeover { k, t_ns, step, .. } => RawEvent {
+            kind: event_kind::TAKEOVER,
+            a: k,
+            b: t_ns,
+            c: step.to_bits(),
+        },
+        SupervisorEvent::Refusal {
+            reason,
+            model,
+            period_ns,
+            omega0,
+            ..
+        } => RawEvent {
+            kind: event_kind::REFUSAL,
+            a: u64::from(reason) | (u64::from(model) << 32),
+            b: period_ns,
+            c: omega0.to_bits(),
+        },
     }
 }
 
@@ -259,6 +187,9 @@ pub struct PlantConfig {
     /// Trace rows and histogram raw values kept (for `cycles = 0`, the bound of the run's
     /// trace; rows beyond are counted in `trace_rows_dropped`).
     pub capacity: usize,
+    /// Fault injection for the lifecycle's tests: the loop fails with an error at this cycle
+    /// (0: never). Set by the hidden flag `--inject-loop-error-at`.
+    pub fail_at_cycle: u64,
 }
 
 /// One row of `trace.csv`.
@@ -287,48 +218,7 @@ pub struct Progress {
     pub misses: AtomicU64,
 }
 
-/// Counters of a run (the vocabulary: README, "Metrics").
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct PlantCounters {
-    /// Cycles completed.
-    pub cycles: u64,
-    /// Torque sequence numbers never received within one controller's session (gaps), less
-    /// those the controller said it skipped as stale ([`TorqueSample::skipped`]).
-    pub lost_samples: u64,
-    /// Torque sequence numbers left out because the controller skipped their states as stale
-    /// after a stall (it answered a newer one).
-    pub stale_skipped_by_controller: u64,
-    /// Torque samples refused (wrong layout version, non-finite, from the future).
-    pub rejected_samples: u64,
-    /// Cycles whose torque did not arrive before the deadline.
-    pub deadline_misses: u64,
-    /// Cycles that applied the safe torque.
-    pub safe_torque_cycles: u64,
-    /// Cycles that started a period or more late.
-    pub overruns: u64,
-    /// Torques that arrived after their cycle's deadline (discarded).
-    pub late_torques: u64,
-    /// Trace rows not kept because the trace was full.
-    pub trace_rows_dropped: u64,
-    /// Rehearsals sent.
-    pub rehearsals: u64,
-    /// Rehearsals whose echo did not come back before the cycle's instant.
-    pub rehearsals_unanswered: u64,
-    /// Times the controller was declared lost.
-    pub controller_losses: u64,
-    /// Times a controller took over (after a loss, or replacing a vanished one).
-    pub takeovers: u64,
-    /// Cycles that applied the safe state (controller lost).
-    pub safe_state_cycles: u64,
-    /// Cycles whose torque was clamped to the actuator limit.
-    pub saturated_cycles: u64,
-    /// Refusals received from a controller.
-    pub refusals: u64,
-    /// Supervision events not kept in the report (more than [`MAX_EVENTS`]).
-    pub events_dropped: u64,
-    /// Rejected torques by reason (their sum is `rejected_samples`).
-    pub rejected: RejectionCounts,
-}
+pub use runtime::report::PlantCounters;
 
 /// What a received torque is for the current cycle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -499,7 +389,7 @@ impl PlantLoop {
     }
 
     fn event(&mut self, e: SupervisorEvent) {
-        self.ring.push(e.raw());
+        self.ring.push(raw_event(&e));
         if self.events.len() < self.events.capacity() {
             self.events.push(e);
         } else {
@@ -518,6 +408,9 @@ impl PlantLoop {
     pub fn run(&mut self) -> Result<bool> {
         let mut k = 0u64;
         while self.cfg.cycles == 0 || k < self.cfg.cycles {
+            if k > 0 && k == self.cfg.fail_at_cycle {
+                anyhow::bail!("injected loop error at cycle {k} (--inject-loop-error-at)");
+            }
             if self.cycle(k)? == CycleEnd::Stop {
                 return Ok(true);
             }
@@ -885,4 +778,29 @@ pub fn trace_csv(rows: &[TraceRow]) -> String {
         s.push('\n');
     }
     s
+}
+
+impl runtime::lifecycle::RtLoop for PlantLoop {
+    type End = bool;
+
+    fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool> {
+        self.ports.wait_for_peer(timeout, stop)
+    }
+
+    fn watch_peer(&mut self, events: Arc<runtime::liveness::PeerEvents>) {
+        self.watch_controller(events);
+    }
+
+    fn warm_up(&mut self) -> Result<()> {
+        self.ports.warm_up()
+    }
+
+    /// `Ok(true)`: it stopped on a signal.
+    fn run(&mut self) -> Result<bool> {
+        PlantLoop::run(self)
+    }
+
+    fn close(&mut self) {
+        PlantLoop::close(self);
+    }
 }

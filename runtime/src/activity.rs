@@ -23,6 +23,8 @@ use serde::{Deserialize, Serialize};
 /// Counters of the calling thread between two instants. All are event counts of the kernel
 /// for that one thread (other threads of the process are not included).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct ThreadActivity {
     /// `read`-family system calls (`read`, `readv`, `pread64`, `preadv`; `syscr` of
     /// `/proc/thread-self/io`).
@@ -126,6 +128,14 @@ fn thread_name() -> [u8; 16] {
     // SAFETY: PR_GET_NAME writes at most 16 bytes, NUL included, into the buffer.
     unsafe { libc::prctl(libc::PR_GET_NAME, buf.as_mut_ptr()) };
     buf
+}
+
+/// The calling thread's name, as text (lossy).
+pub fn thread_name_string() -> String {
+    let buf = thread_name();
+    CStr::from_bytes_until_nul(&buf)
+        .map(|c| c.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// The name the loop thread carries while it runs the loop: `plant-rt` or `controller-rt`.

@@ -74,6 +74,8 @@ pub fn sleep_until_ns(deadline_ns: u64) -> SleepOutcome {
 /// (`CLOCK_MONOTONIC`). Report it beside every duration measured with two timestamps (e.g.
 /// compute time), since such a duration includes one timestamp's cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct TimerOverhead {
     /// Number of back-to-back pairs measured.
     pub samples: usize,

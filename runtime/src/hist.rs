@@ -44,6 +44,8 @@ pub const DEFAULT_INTERVAL_NS: u64 = 1_000_000_000;
 /// histogram (a percentile is the highest value equivalent to the recorded one at 3
 /// significant digits).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct Summary {
     /// Number of recorded values.
     pub count: u64,

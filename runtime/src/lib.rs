@@ -19,6 +19,7 @@ pub mod clock;
 pub mod events;
 pub mod files;
 pub mod hist;
+pub mod lifecycle;
 pub mod liveness;
 pub mod report;
 pub mod rt;

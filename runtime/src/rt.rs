@@ -24,6 +24,8 @@ pub struct RtRequest {
 
 /// What is in force after [`apply`], read back from the kernel for the calling thread.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct RtGranted {
     /// Scheduling policy read back with `sched_getscheduler`: `"SCHED_FIFO"`, `"SCHED_RR"`,
     /// `"SCHED_OTHER"`, `"SCHED_BATCH"`, `"SCHED_IDLE"`, `"SCHED_DEADLINE"` or `"UNKNOWN(n)"`.
@@ -40,7 +42,6 @@ pub struct RtGranted {
     /// [`apply`] set it to 1 ns (-1 if it could not be read). The kernel lets a SCHED_OTHER
     /// thread's timers expire up to this late to batch wake-ups (50 µs by default); a
     /// SCHED_FIFO thread has none (reads back 0). Needs no privilege.
-    #[serde(default)]
     pub timer_slack_ns: i64,
     /// One entry per request that was refused or could not be verified, e.g.
     /// `"SCHED_FIFO 80 refused (EPERM): running SCHED_OTHER"`.
@@ -343,6 +344,8 @@ pub fn prefault_stack() {
 
 /// The machine a run was measured on, for the report.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
+#[serde(deny_unknown_fields)]
 pub struct MachineInfo {
     /// Kernel release (`uname -r`).
     pub kernel: String,

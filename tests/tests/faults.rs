@@ -220,6 +220,61 @@ fn a_controller_that_exits_cleanly_leaves_the_plant_lost_with_status_3() {
 }
 
 #[test]
+fn a_plant_loop_that_fails_mid_run_still_writes_all_its_results() {
+    let _s = serial();
+    let (domain, out) = scratch("loop-error");
+    let c = controller(
+        &domain,
+        &out.join("c"),
+        &["--period-ms", "20", "--cycles", "60"],
+    );
+    let p = plant(
+        &domain,
+        &out,
+        &[
+            "--period-ms",
+            "20",
+            "--cycles",
+            "60",
+            "--inject-loop-error-at",
+            "25",
+        ],
+    );
+    let po = finish(p);
+    let co = finish(c);
+    let log = stderr(&po);
+    assert_eq!(po.status.code(), Some(1), "plant exit status\n{log}");
+    assert!(
+        log.contains("injected loop error at cycle 25")
+            && log.contains("the plant's loop failed after 25 cycles"),
+        "{log}"
+    );
+    // every result of the 25 cycles is on disk, typed and whole
+    let pj = runtime::report::PlantReport::load(&out.join("plant.json")).expect("plant.json");
+    assert_eq!(pj.counters.cycles, 25, "{log}");
+    assert_eq!(pj.histograms.wake_lateness_ns.count, 25);
+    assert_eq!(pj.histograms.round_trip_ns.count, 25);
+    assert!(
+        pj.loop_wall_s > 0.4,
+        "the loop was timed: {} s",
+        pj.loop_wall_s
+    );
+    let activity = pj.loop_thread.expect("the loop thread's activity");
+    assert!(activity.voluntary_switches >= 12, "{activity:?}");
+    let trace = std::fs::read_to_string(out.join("trace.csv")).expect("trace.csv");
+    assert_eq!(trace.lines().count(), 1 + 25, "trace rows");
+    for h in [
+        "wake_lateness_ns",
+        "round_trip_ns",
+        "probe_wake_lateness_ns",
+    ] {
+        assert!(out.join(format!("{h}.hlog")).exists(), "{h}.hlog");
+    }
+    // the controller saw the plant leave and ended with its own results
+    assert!(out.join("c/controller.json").exists(), "{}", stderr(&co));
+}
+
+#[test]
 fn a_plant_restarted_within_20ms_of_a_sigkill_is_a_new_session() {
     let _s = serial();
     let (domain, out) = scratch("restart");
@@ -439,7 +494,7 @@ fn corrupt_states_are_rejected_by_reason_and_the_real_stream_is_served() {
         "every real state answered"
     );
     let cj = read_json(&out.join("controller.json"));
-    let r = &cj["info"]["rejected"];
+    let r = &cj["counters"]["rejected"];
     assert_eq!(r["non_finite"], 2, "{r}");
     assert_eq!(r["layout_version"], 1, "{r}");
     assert_eq!(r["sequence_jump"], 1, "{r}");
@@ -502,7 +557,7 @@ fn corrupt_torques_are_rejected_by_reason_and_the_real_stream_is_served() {
     let log = stderr(&po);
     assert_eq!(po.status.code(), Some(0), "every cycle answered\n{log}");
     let pj = read_json(&out.join("plant.json"));
-    let r = &pj["info"]["rejected"];
+    let r = &pj["counters"]["rejected"];
     assert_eq!(r["non_finite"], 1, "{r}");
     assert_eq!(r["layout_version"], 1, "{r}");
     assert_eq!(r["future_sequence"], 1, "{r}");

@@ -85,6 +85,7 @@ fn run(law: LawKind, wake: WakeMode) {
     });
 
     let pc = PlantConfig {
+        fail_at_cycle: 0,
         plant,
         kind: PlantKind::Nonlinear,
         x0: [0.2, 0.0],

@@ -1,0 +1,268 @@
+//! The one lifecycle both processes go through, from the RT set-up to the results:
+//!
+//! 1. the termination handler is installed and every user input checked (by the process);
+//! 2. [`rt_startup`]: the RT request applied (each refusal a warning), the stack and the
+//!    allocator pool pre-faulted, the timer overhead measured, start time and command line
+//!    recorded;
+//! 3. the ports are opened (by the process), then [`drive`]:
+//!    1. waits for the peer ([`await_peer`]); a termination request here ends the run
+//!       without a loop;
+//!    2. starts the [`PeerWatch`] on the peer and hands its counters to the loop;
+//!    3. warms the ports up, runs the process's own preparation (start time, probe, ...);
+//!    4. runs the loop inside an [`RtSection`]: the allocator pool is on, the thread carries
+//!       the RT name and its activity is snapshotted, the loop is timed;
+//!    5. closes the loop's interval logs;
+//! 4. the process writes its results from the [`LoopOutcome`] **whatever the loop's result**
+//!    (error, signal, dead peer), and only then returns the loop's error.
+//!
+//! The pairs (pool on/off, thread name set/restored, timer start/stop) are guards: they are
+//! undone on every path out of the loop, a panic included.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::Result;
+
+use crate::clock::TimerOverhead;
+use crate::liveness::{PeerEvents, PeerWatch};
+use crate::rt::RtGranted;
+
+/// What a process knows about itself at the end of a run, besides its measurements.
+#[derive(Debug, Clone)]
+pub struct ProcessFacts {
+    /// `"plant"` or `"controller"`.
+    pub process: &'static str,
+    /// RT set-up as granted.
+    pub rt: RtGranted,
+    /// Timer overhead measured at start-up.
+    pub timer_overhead: TimerOverhead,
+    /// Dead nodes cleaned at start-up.
+    pub stale_nodes_cleaned: u64,
+    /// The process's command line (argv).
+    pub cmdline: Vec<String>,
+    /// When the RT start-up began, UTC, RFC 3339.
+    pub start_time: String,
+}
+
+/// The start-up both processes share, before their ports exist: applies the RT request,
+/// prints each refused privilege as a warning, pre-faults the stack and the allocator pool,
+/// and measures the timer overhead.
+pub fn rt_startup(process: &'static str, req: &crate::rt::RtRequest) -> ProcessFacts {
+    let start_time = crate::report::utc_now();
+    let rt = crate::rt::apply(req);
+    for w in &rt.warnings {
+        eprintln!("{process}-proc: warning: {w}");
+    }
+    if rt.mlock {
+        crate::rt::prefault_stack();
+    }
+    crate::rtalloc::prefault_pool();
+    let timer_overhead = crate::clock::timer_overhead(100_000);
+    ProcessFacts {
+        process,
+        rt,
+        timer_overhead,
+        stale_nodes_cleaned: 0,
+        cmdline: std::env::args().collect(),
+        start_time,
+    }
+}
+
+/// Reports the start-up clean-up and waits for the peer with `wait` (the ports'
+/// `wait_for_peer`). Returns `Ok(true)` if a termination request came first, `Ok(false)` once
+/// the peer is there, and an error naming the domain when `timeout_s` passes.
+pub fn await_peer(
+    facts: &mut ProcessFacts,
+    cleaned: crate::transport::CleanupReport,
+    peer: &str,
+    domain: &str,
+    timeout_s: f64,
+    wait: impl FnOnce(Duration, &dyn Fn() -> bool) -> Result<bool>,
+) -> Result<bool> {
+    let process = facts.process;
+    facts.stale_nodes_cleaned = cleaned.cleaned;
+    if cleaned.cleaned > 0 {
+        eprintln!(
+            "{process}-proc: removed {} dead node(s) of domain {domain:?}",
+            cleaned.cleaned
+        );
+    }
+    eprintln!("{process}-proc: waiting for the {peer} in domain {domain:?} ...");
+    let stop = || crate::transport::termination_requested();
+    let connected = wait(Duration::from_secs_f64(timeout_s), &stop)?;
+    let interrupted = crate::transport::termination_requested();
+    if !connected && !interrupted {
+        anyhow::bail!("no {peer} connected to domain {domain:?} within {timeout_s} s");
+    }
+    Ok(interrupted)
+}
+
+/// Wall and thread-CPU time of a loop, and what the kernel counted for the loop thread
+/// ([`crate::activity`]), for the process report's `loop_*` fields. All zero when the loop did
+/// not run.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct LoopTime {
+    /// Wall time of the loop, ns (CLOCK_MONOTONIC).
+    pub wall_ns: u64,
+    /// CPU time of the loop thread, ns (CLOCK_THREAD_CPUTIME_ID).
+    pub cpu_ns: u64,
+    /// The kernel's counters for the loop thread over the loop (`None` where unavailable).
+    pub activity: Option<crate::activity::ThreadActivity>,
+}
+
+/// The real-time section of a loop thread, as a guard. [`RtSection::enter`] (on the loop
+/// thread, just before the loop) switches the allocator pool on for the thread, names the
+/// thread [`crate::activity::rt_thread_name`] of the process, snapshots its activity and
+/// starts the wall and CPU clocks; [`RtSection::finish`] (or the drop, on any other way out,
+/// a panic included) undoes all of it in reverse order and measures.
+#[derive(Debug)]
+pub struct RtSection {
+    wall0: u64,
+    cpu0: u64,
+    window: Option<crate::activity::Window>,
+    time: LoopTime,
+}
+
+impl RtSection {
+    /// Enters the section (see the type's docs).
+    pub fn enter(process: &str) -> Self {
+        let window = Some(crate::activity::Window::start(
+            crate::activity::rt_thread_name(process),
+        ));
+        crate::rtalloc::enable_pool_for_this_thread();
+        let cpu0 = crate::clock::thread_cpu_ns();
+        let wall0 = crate::clock::now_ns();
+        Self {
+            wall0,
+            cpu0,
+            window,
+            time: LoopTime::default(),
+        }
+    }
+
+    fn leave(&mut self) {
+        let Some(window) = self.window.take() else {
+            return;
+        };
+        self.time.wall_ns = crate::clock::now_ns().saturating_sub(self.wall0);
+        self.time.cpu_ns = crate::clock::thread_cpu_ns().saturating_sub(self.cpu0);
+        crate::rtalloc::disable_pool_for_this_thread();
+        self.time.activity = window.stop();
+    }
+
+    /// Leaves the section and returns what it measured.
+    pub fn finish(mut self) -> LoopTime {
+        self.leave();
+        self.time
+    }
+}
+
+impl Drop for RtSection {
+    fn drop(&mut self) {
+        self.leave();
+    }
+}
+
+/// A process's real-time loop, as [`drive`] sees it.
+pub trait RtLoop {
+    /// How the loop ended when it returned normally.
+    type End;
+    /// Waits up to `timeout` for the peer's ports; `Ok(false)` when `stop()` became true or the
+    /// time passed.
+    fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool>;
+    /// Gives the loop the peer's liveness counters.
+    fn watch_peer(&mut self, events: Arc<PeerEvents>);
+    /// Touches the ports once so that the loop's first cycle is not the first use.
+    fn warm_up(&mut self) -> Result<()>;
+    /// Runs the loop.
+    fn run(&mut self) -> Result<Self::End>;
+    /// Finishes the interval logs (after the loop, off the RT path).
+    fn close(&mut self);
+}
+
+/// What [`drive`] hands back once the peer was waited for.
+#[derive(Debug)]
+pub struct LoopOutcome<E> {
+    /// The loop's result; `None` when a termination request came before the peer (the loop
+    /// did not run).
+    pub end: Option<Result<E>>,
+    /// The loop's timing (zero when it did not run).
+    pub time: LoopTime,
+    /// The watch on the peer (`None` when the loop did not run); drop it after reading it.
+    pub watch: Option<PeerWatch>,
+}
+
+impl<E> LoopOutcome<E> {
+    /// Whether the run stopped before the loop (a termination request while waiting).
+    pub fn interrupted_before_loop(&self) -> bool {
+        self.end.is_none()
+    }
+}
+
+/// Steps 3.1 to 3.5 of the lifecycle (module docs). `prepare` runs after the warm-up, just
+/// before the loop (the plant fixes its start time and starts its probe there). An error
+/// before the loop (no peer within `timeout_s`, the watch or the warm-up failing) is returned
+/// as `Err`; once the loop has run, its error is in [`LoopOutcome::end`] and the results can
+/// still be written.
+pub fn drive<L: RtLoop>(
+    facts: &mut ProcessFacts,
+    lp: &mut L,
+    cleaned: crate::transport::CleanupReport,
+    domain: &str,
+    peer: &'static str,
+    timeout_s: f64,
+    prepare: impl FnOnce(&mut L) -> Result<()>,
+) -> Result<LoopOutcome<L::End>> {
+    let interrupted = await_peer(facts, cleaned, peer, domain, timeout_s, |t, stop| {
+        lp.wait_for_peer(t, stop)
+    })?;
+    if interrupted {
+        return Ok(LoopOutcome {
+            end: None,
+            time: LoopTime::default(),
+            watch: None,
+        });
+    }
+    // the peer's end (exit or death) is signalled by the kernel to the watch, which also
+    // removes a dead peer's ports
+    let watch = PeerWatch::start(domain, peer)?;
+    lp.watch_peer(watch.events());
+    lp.warm_up()?;
+    prepare(lp)?;
+    let section = RtSection::enter(facts.process);
+    let end = lp.run();
+    let time = section.finish();
+    lp.close();
+    Ok(LoopOutcome {
+        end: Some(end),
+        time,
+        watch: Some(watch),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rt_section_restores_the_thread_name_and_pool_on_a_panic() {
+        let before = crate::activity::thread_name_string();
+        let r = std::panic::catch_unwind(|| {
+            let _s = RtSection::enter("plant");
+            assert!(crate::rtalloc::pool_enabled_for_this_thread());
+            panic!("loop failed");
+        });
+        assert!(r.is_err());
+        assert!(!crate::rtalloc::pool_enabled_for_this_thread());
+        assert_eq!(crate::activity::thread_name_string(), before);
+    }
+
+    #[test]
+    fn rt_section_measures_the_time_inside() {
+        let s = RtSection::enter("controller");
+        std::thread::sleep(Duration::from_millis(20));
+        let t = s.finish();
+        assert!(t.wall_ns >= 20_000_000, "{t:?}");
+        assert!(!crate::rtalloc::pool_enabled_for_this_thread());
+    }
+}
