@@ -114,7 +114,8 @@ pub struct LoopTime {
 /// thread, just before the loop) switches the allocator pool on for the thread, names the
 /// thread [`crate::activity::rt_thread_name`] of the process, snapshots its activity and
 /// starts the wall and CPU clocks; [`RtSection::finish`] (or the drop, on any other way out,
-/// a panic included) undoes all of it in reverse order and measures.
+/// a panic included) undoes all of it in reverse order and measures. The loop's wall and CPU
+/// time include the activity snapshots (two short `/proc` reads, a few µs).
 #[derive(Debug)]
 pub struct RtSection {
     wall0: u64,
@@ -126,12 +127,14 @@ pub struct RtSection {
 impl RtSection {
     /// Enters the section (see the type's docs).
     pub fn enter(process: &str) -> Self {
+        // the clocks are read before the thread takes its RT name and after it gives it back:
+        // the RT thread's system calls (as a tracer sees them by name) are the loop's own
+        let cpu0 = crate::clock::thread_cpu_ns();
+        let wall0 = crate::clock::now_ns();
+        crate::rtalloc::enable_pool_for_this_thread();
         let window = Some(crate::activity::Window::start(
             crate::activity::rt_thread_name(process),
         ));
-        crate::rtalloc::enable_pool_for_this_thread();
-        let cpu0 = crate::clock::thread_cpu_ns();
-        let wall0 = crate::clock::now_ns();
         Self {
             wall0,
             cpu0,
@@ -144,10 +147,10 @@ impl RtSection {
         let Some(window) = self.window.take() else {
             return;
         };
+        self.time.activity = window.stop();
+        crate::rtalloc::disable_pool_for_this_thread();
         self.time.wall_ns = crate::clock::now_ns().saturating_sub(self.wall0);
         self.time.cpu_ns = crate::clock::thread_cpu_ns().saturating_sub(self.cpu0);
-        crate::rtalloc::disable_pool_for_this_thread();
-        self.time.activity = window.stop();
     }
 
     /// Leaves the section and returns what it measured.
