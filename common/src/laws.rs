@@ -3,7 +3,9 @@
 //! A law is built once from a [`Design`] with [`build`] and then stepped with one
 //! [`Measurement`] per sample. `step` allocates nothing, never panics on finite input, and does
 //! only the arithmetic the law needs: all gains are precomputed. Adding a law is one struct, one
-//! [`LawKind`] arm and one arm in [`build`]; the processes never look at law names.
+//! [`LawKind`] arm (with its arms in [`LawKind::family`], [`LawKind::constrained`] and
+//! [`LawKind::solves_online`]) and one arm in [`build`]; the processes and the analysis
+//! (`pendulum-analyze`) never look at law names.
 
 use nalgebra::{
     Cholesky, DMatrix, DVector, Dyn, Matrix2, RowVector2, RowVector3, Vector2, Vector3,
@@ -82,6 +84,77 @@ impl LawKind {
     /// A stable number for logs and the wire.
     pub fn code(self) -> u32 {
         Self::ALL.iter().position(|&l| l == self).unwrap_or(0) as u32 + 1
+    }
+
+    /// The family the law belongs to: a predictive PID (`Pid`, whatever its gains) or a GPC
+    /// (`Gpc`: the receding-horizon optimisation of docs/CONTROL.md S5–S6, in any form).
+    /// `ppid-eq` is `Pid`: it is the GPC's equivalent written and run as a PID.
+    pub fn family(self) -> LawFamily {
+        match self {
+            LawKind::Ppid | LawKind::PpidEq | LawKind::PpidBank => LawFamily::Pid,
+            LawKind::Gpc | LawKind::GpcState | LawKind::GpcOnline | LawKind::Cgpc => LawFamily::Gpc,
+        }
+    }
+
+    /// The law enforces amplitude and rate limits with a QP (its step's cost depends on how
+    /// many constraints are active; its runs report QP sweeps).
+    pub fn constrained(self) -> bool {
+        match self {
+            LawKind::Cgpc => true,
+            LawKind::Ppid
+            | LawKind::PpidEq
+            | LawKind::PpidBank
+            | LawKind::Gpc
+            | LawKind::GpcState
+            | LawKind::GpcOnline => false,
+        }
+    }
+
+    /// The law solves its optimisation on line each sample (its step's cost grows with the
+    /// horizons Np, Nc) rather than applying gains precomputed by the design (constant cost).
+    pub fn solves_online(self) -> bool {
+        match self {
+            LawKind::GpcOnline | LawKind::Cgpc => true,
+            LawKind::Ppid
+            | LawKind::PpidEq
+            | LawKind::PpidBank
+            | LawKind::Gpc
+            | LawKind::GpcState => false,
+        }
+    }
+}
+
+/// The two families of laws of the paper ([`LawKind::family`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LawFamily {
+    /// Predictive PID laws (a PID's three gains on errors, measured or predicted).
+    Pid,
+    /// Generalised predictive control (receding-horizon optimisation, with or without limits).
+    Gpc,
+}
+
+impl LawFamily {
+    /// All families, in report order.
+    pub const ALL: [LawFamily; 2] = [LawFamily::Pid, LawFamily::Gpc];
+
+    /// CLI name (`pid`, `gpc`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LawFamily::Pid => "pid",
+            LawFamily::Gpc => "gpc",
+        }
+    }
+
+    /// Parses a CLI name.
+    pub fn from_name(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.name() == s)
+    }
+}
+
+impl std::fmt::Display for LawFamily {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

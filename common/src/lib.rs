@@ -14,7 +14,7 @@ pub mod wire;
 
 pub use design::{Design, DesignParams, ObserverPoles};
 pub use error::DesignError;
-pub use laws::{Actuation, ControlLaw, LawConfig, LawKind, Limits, Measurement};
+pub use laws::{Actuation, ControlLaw, LawConfig, LawFamily, LawKind, Limits, Measurement};
 pub use model::{ModelKind, Plant, PlantKind, PlantParams};
 pub use qp::{Hildreth, QpSettings, QpStats};
 pub use sim::{Metrics, Record, Scenario};
