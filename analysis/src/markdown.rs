@@ -1,0 +1,208 @@
+//! `compare.md`: the tables of the comparison and the generated verdict.
+
+use std::fmt::Write as _;
+
+use runtime::hist::Summary;
+use runtime::report::human_ns;
+
+use crate::comparison::Comparison;
+
+impl Comparison {
+    /// compare.md: the set-up, the compute table (one row per law), the machine's floor beside
+    /// the system, cyclictest, each constrained law's QP, and the verdict.
+    pub fn markdown(&self) -> String {
+        let f = self.first();
+        let setup = f.setup();
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# Compute cost of the control laws in the two-process loop\n\n\
+             Model `{}` ({} plant), scenario `{}`, period {}, {} cycles per law, wake mode `{}`. \
+             Machine: {}, kernel {} ({}), {} CPUs. Plant on CPU {}, controller on CPU {}, \
+             {} {} / {} {}.\n",
+            f.model(),
+            setup.plant,
+            f.scenario(),
+            human_ns(f.period_ns() as f64),
+            f.count("cycles"),
+            setup.wake_mode,
+            setup.cpu_model,
+            setup.kernel,
+            setup.preemption,
+            setup.cpus,
+            setup.plant_cpu,
+            setup.controller_cpu,
+            setup.plant_policy,
+            setup.plant_priority,
+            setup.controller_policy,
+            setup.controller_priority,
+        );
+        for w in &self.warnings {
+            let _ = writeln!(s, "> warning: {w}\n");
+        }
+        let _ = writeln!(
+            s,
+            "{}\n",
+            match f.law_rehearsal() {
+                Some(true) => {
+                    "Law rehearsal on: the controller ran each step's computation once on the \
+                     plant's rehearsal sample shortly before the real sample (the law's state left \
+                     untouched), so compute is the cost of a step with warm caches."
+                }
+                Some(false) => {
+                    "Law rehearsal off (`--no-law-rehearsal`): each step runs after the controller \
+                     idled for a period, so compute is the cold-cache cost."
+                }
+                None => "Law rehearsal: not recorded (runs older than the option).",
+            }
+        );
+        self.compute_table(&mut s);
+        self.floor_table(&mut s);
+        if let Some(ct) = &self.cyclictest {
+            for t in &ct.threads {
+                let n = |v: Option<f64>| v.map_or("?".into(), |v| format!("{v:.0}"));
+                let _ = writeln!(
+                    s,
+                    "\ncyclictest (`-m -S -p80 -q`, thread {}, interval {} µs, {} cycles, run \
+                     after the laws): min {} µs, avg {} µs, max {} µs.",
+                    n(t.thread),
+                    n(t.interval_us),
+                    n(t.cycles),
+                    n(t.min_us),
+                    n(t.avg_us),
+                    n(t.max_us)
+                );
+            }
+        }
+        for c in self.constrained() {
+            let Some(q) = c.run.qp() else { continue };
+            let _ = writeln!(
+                s,
+                "\n## {}'s QP\n\nHildreth sweeps per sample: p50 {}, p90 {}, p99 {}, max {}, \
+                 mean {:.2}; the iteration limit ({} sweeps, tol {}) was hit on {} of {} samples. \
+                 Limits: {} ≤ u ≤ {}, {} ≤ Δu ≤ {}.",
+                c.run.law(),
+                q.sweeps_p50,
+                q.sweeps_p90,
+                q.sweeps_p99,
+                q.sweeps_max,
+                q.sweeps_mean,
+                q.max_iter,
+                q.tol,
+                q.limit_hits,
+                c.run.count("cycles"),
+                q.umin,
+                q.umax,
+                q.dumin,
+                q.dumax,
+            );
+        }
+        let _ = writeln!(s, "\n## Verdict (generated from this run's numbers)\n");
+        let _ = writeln!(s, "{}", self.verdict());
+        s
+    }
+
+    /// The compute table: percentiles, ratios to `ppid`, net values, tracking, round trip,
+    /// misses; then the timer overhead.
+    fn compute_table(&self, s: &mut String) {
+        let ppid = self.ppid();
+        let _ = writeln!(
+            s,
+            "Compute = time inside the law's `step` (controller, CLOCK_MONOTONIC, one timer read \
+             included); net = minus the timer overhead. Ratios are to `ppid`'s same percentile. \
+             IAE = Ts·Σ|r − y| and max|u| from the plant's trace; round trip = plant's receive \
+             of torque k − its publish of state k.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| law | compute p50 | p99 | p99.9 | max | ×ppid p50 | ×ppid p99 | net p50 | net p99 \
+             | IAE | max\\|u\\| | round trip p50 | misses | lost |"
+        );
+        let _ = writeln!(
+            s,
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        );
+        for r in &self.rows {
+            let rat = |a: u64, b: Option<u64>| {
+                b.and_then(|b| Self::ratio(a as f64, b as f64))
+                    .map_or("–".into(), |x| format!("{x:.2}×"))
+            };
+            let _ = writeln!(
+                s,
+                "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.run.law(),
+                human_ns(r.compute.p50 as f64),
+                human_ns(r.compute.p99 as f64),
+                human_ns(r.compute.p999 as f64),
+                human_ns(r.compute.max as f64),
+                rat(r.compute.p50, ppid.map(|p| p.compute.p50)),
+                rat(r.compute.p99, ppid.map(|p| p.compute.p99)),
+                human_ns(r.compute_net.p50 as f64),
+                human_ns(r.compute_net.p99 as f64),
+                r.run
+                    .metric("iae")
+                    .map_or("–".into(), |v| format!("{v:.4}")),
+                r.run
+                    .metric("max_abs_u")
+                    .map_or("–".into(), |v| format!("{v:.3}")),
+                r.round_trip.map_or("–".into(), |v| human_ns(v.p50 as f64)),
+                r.run.count("deadline_misses"),
+                r.run.count("lost_samples"),
+            );
+        }
+        let (oh50, ohmin, ohmax) = self.overhead();
+        let _ = writeln!(
+            s,
+            "\nTimer overhead (controller, median of 100 000 back-to-back `now()` pairs): {oh50} ns \
+             (runs: {ohmin}–{ohmax} ns); it is subtracted in the net columns.\n"
+        );
+    }
+
+    /// The system (the plant's wake lateness) beside the machine's floor (the probe), per law
+    /// and over all runs.
+    fn floor_table(&self, s: &mut String) {
+        let _ = writeln!(
+            s,
+            "## The machine's floor beside the system\n\n\
+             Wake lateness = actual − scheduled absolute wake-up of the plant's loop (the \
+             system); probe = the same for an idle thread of the plant process at the same \
+             period (the machine's floor, same run).\n"
+        );
+        let _ = writeln!(
+            s,
+            "| law | wake lateness p50 | p99 | max | probe p50 | probe p99 | probe max | state \
+             latency p50 | p99 |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+        let opt = |v: Option<Summary>, f: fn(&Summary) -> u64| {
+            v.map_or("–".into(), |v| human_ns(f(&v) as f64))
+        };
+        for r in &self.rows {
+            let _ = writeln!(
+                s,
+                "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.run.law(),
+                opt(r.wake, |v| v.p50),
+                opt(r.wake, |v| v.p99),
+                opt(r.wake, |v| v.max),
+                opt(r.probe, |v| v.p50),
+                opt(r.probe, |v| v.p99),
+                opt(r.probe, |v| v.max),
+                opt(r.state_latency, |v| v.p50),
+                opt(r.state_latency, |v| v.p99),
+            );
+        }
+        if let (Some(w), Some((p, _))) = (self.wake_all, &self.probe_all) {
+            let _ = writeln!(
+                s,
+                "| all runs | {} | {} | {} | {} | {} | {} | | |",
+                human_ns(w.p50 as f64),
+                human_ns(w.p99 as f64),
+                human_ns(w.max as f64),
+                human_ns(p.p50 as f64),
+                human_ns(p.p99 as f64),
+                human_ns(p.max as f64),
+            );
+        }
+    }
+}
