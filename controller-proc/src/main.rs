@@ -1,8 +1,8 @@
 //! `controller-proc`: the controller process of pendulum-rt, plus the offline tools `design`
-//! and `simulate`. See `--help`.
+//! and `simulate`. See `--help`. Comparing runs is `pendulum-analyze compare` (the `analysis`
+//! crate), kept out of this binary.
 
 mod clean_cmd;
-mod compare_cmd;
 mod design_cmd;
 mod report_cmd;
 mod run_cmd;
@@ -31,8 +31,6 @@ enum Command {
     Run(run_cmd::RunCmd),
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),
-    /// Compare the runs of several laws: compare.json, compare.md and plots.
-    Compare(compare_cmd::CompareCmd),
     /// Remove the files a domain's runs left behind (refused while a process of it is alive);
     /// --dead: every domain whose processes are all dead.
     Clean(clean_cmd::CleanCmd),
@@ -48,7 +46,6 @@ fn main() -> ExitCode {
         Command::Simulate(c) => c.run(),
         Command::Run(c) => c.run(),
         Command::Report(c) => c.run(),
-        Command::Compare(c) => c.run(),
         Command::Clean(c) => c.run(),
     };
     runtime::cli::exit_status("controller-proc", result)
