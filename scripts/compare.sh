@@ -5,12 +5,12 @@
 #                      [--theta0 X] [--laws "L1 L2 ..."] [--figure-cycles N] [--no-figure-runs]
 #                      [--no-cyclictest] [-- FLAGS for scripts/run.sh]
 #
-# Runs scripts/run.sh (plant on CPU 0, controller on CPU 1, SCHED_FIFO) once per law (ppid
-# ppid-eq ppid-bank gpc gpc-state gpc-online cgpc) on the same model, scenario and period, into
+# Runs scripts/run.sh (plant on CPU 0, controller on CPU 1, SCHED_FIFO) once per law (every
+# law `pendulum-analyze laws` prints; --laws picks some) on the same model, scenario and period, into
 # DIR/runs/<law>/; then ppid and gpc once more on the paper's other scenario(s) (ramp/step, for
 # Fig. 2 and Fig. 3; --figure-cycles, default enough for 10 s) into DIR/figure-runs/; then, if
 # cyclictest (Debian rt-tests) is installed, cyclictest at the same interval; then
-# `controller-proc compare`, which writes DIR/compare.json, DIR/compare.md and the plots
+# `pendulum-analyze compare`, which writes DIR/compare.json, DIR/compare.md and the plots
 # (compute_percentiles, fig2_ramp, fig3_step; .svg and .png).
 # Defaults: --cycles 60 --period-ms 100 --model inverted --scenario step --theta0 0
 # --out runs/compare-<UTC timestamp> (about a minute in all). Logs: DIR/logs/.
@@ -19,10 +19,9 @@ here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
 
 cycles=60 period=100 model=inverted scenario=step out="" theta0=0
-laws="ppid ppid-eq ppid-bank gpc gpc-state gpc-online cgpc"
+laws="" laws_given=0  # default: every law (pendulum-analyze laws, after the build below)
 figure_cycles="" figure_runs=1 cyclictest=1
 extra=()
-all_laws=" ppid ppid-eq ppid-bank gpc gpc-state gpc-online cgpc "
 
 usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "compare.sh: error: $*" >&2; exit 2; }
@@ -40,7 +39,7 @@ while [ $# -gt 0 ]; do
     --scenario) need "$@"; scenario=$2; shift 2 ;;
     --out) need "$@"; out=$2; shift 2 ;;
     --theta0) need "$@"; theta0=$2; shift 2 ;;
-    --laws) need "$@"; laws=$2; shift 2 ;;
+    --laws) need "$@"; laws=$2; laws_given=1; shift 2 ;;
     --figure-cycles) need "$@"; figure_cycles=$2; shift 2 ;;
     --no-figure-runs) figure_runs=0; shift ;;
     --no-cyclictest) cyclictest=0; shift ;;
@@ -55,19 +54,24 @@ is_num "$period" && awk -v p="$period" 'BEGIN { exit !(p > 0) }' || die "--perio
 case "$model" in paper|hanging|inverted) ;; *) die "--model $model: one of paper, hanging, inverted" ;; esac
 case "$scenario" in step|ramp|square|sine) ;; *) die "--scenario $scenario: one of step, ramp, square, sine" ;; esac
 is_real "$theta0" || die "--theta0 $theta0: must be a number (rad)"
-[ -n "$laws" ] || die "--laws: give at least one law"
-for l in $laws; do [[ "$all_laws" == *" $l "* ]] || die "--laws: unknown law '$l' (laws:$all_laws)"; done
+[ "$laws_given" = 0 ] || [ -n "${laws// /}" ] || die "--laws: give at least one law"
 if [ -z "$figure_cycles" ]; then
   figure_cycles=$(awk -v p="$period" 'BEGIN { c = int(10000 / p + 0.999999); if (c < 1) c = 1; print c }')
 fi
 is_uint "$figure_cycles" || die "--figure-cycles $figure_cycles: must be a whole number > 0"
 [ -n "$out" ] || out="runs/compare-$(date -u +%Y%m%dT%H%M%SZ)"
 [ ! -e "$out/runs" ] || die "--out $out: already holds runs/ (choose a new directory)"
-mkdir -p "$out/runs" "$out/logs" || die "--out $out: cannot create it"
 
 echo "compare.sh: building (release) ..." >&2
-cargo build --release -q -p plant-proc -p controller-proc
+cargo build --release -q -p plant-proc -p controller-proc -p analysis
 bin="${CARGO_TARGET_DIR:-$here/target}/release"
+
+# the laws: common::LawKind::ALL, as the analysis prints them (a new law is accepted as it is)
+all_laws=" $("$bin/pendulum-analyze" laws | tr '\n' ' ')"
+[ "$all_laws" != " " ] || die "pendulum-analyze laws printed no law"
+[ "$laws_given" = 1 ] || laws="${all_laws# }"
+for l in $laws; do [[ "$all_laws" == *" $l "* ]] || die "--laws: unknown law '$l' (laws:$all_laws)"; done
+mkdir -p "$out/runs" "$out/logs" || die "--out $out: cannot create it"
 
 # the paper's other scenario(s), for Fig. 2 (ramp) and Fig. 3 (step)
 fig_scenarios=""
@@ -143,7 +147,7 @@ fi
 echo "compare.sh: comparing ..." >&2
 run_dirs=()
 for law in $laws; do run_dirs+=("$out/runs/$law"); done
-"$bin/controller-proc" compare --out "$out" "${run_dirs[@]}" ${fig_args[@]+"${fig_args[@]}"} \
+"$bin/pendulum-analyze" compare --out "$out" "${run_dirs[@]}" ${fig_args[@]+"${fig_args[@]}"} \
   ${ct_args[@]+"${ct_args[@]}"} >"$out/logs/compare.log"
 echo "compare.sh: results in $out (compare.md, compare.json, compute_percentiles.svg, fig2_ramp.svg, fig3_step.svg)" >&2
 cat "$out/compare.md"

@@ -8,7 +8,7 @@
 # Runs the criterion bench common/benches/scaling.rs (every law, Np in {10,20,50,100,200} x
 # Nc in {3,5,10,20,50}, Nc <= Np; cgpc with active and inactive constraints; about 6 minutes
 # with the defaults --warm-up-time 0.3 --measurement-time 1), then
-# `controller-proc compare --scaling` turns criterion's estimates
+# `pendulum-analyze scaling` turns criterion's estimates
 # (TARGET/criterion/scaling-<model>-<law>/np<Np>_nc<Nc>/new/estimates.json) and the bench's
 # side file (TARGET/criterion/scaling_meta.json) into DIR/SCALING.md and DIR/img/scaling.*.
 # Defaults: --out docs. --filter runs only the benchmarks matching REGEX (criterion's filter);
@@ -52,8 +52,8 @@ if [ "$bench" = 1 ]; then
 fi
 
 echo "scaling.sh: writing $out/SCALING.md ..." >&2
-cargo build --release -q -p controller-proc
+cargo build --release -q -p analysis
 cmd="scripts/scaling.sh --warm-up-time $warm --measurement-time $meas"
 [ -z "$filter" ] || cmd="$cmd --filter '$filter'"
-"$target/release/controller-proc" compare --scaling "$crit" --scaling-meta "$meta" \
+"$target/release/pendulum-analyze" compare --scaling "$crit" --scaling-meta "$meta" \
   --out "$out" --img-dir "$out/img" --command "$cmd"
