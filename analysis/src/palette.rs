@@ -38,7 +38,7 @@ fn hsl(h: f64, s: f64, l: f64) -> RGBColor {
     RGBColor(byte(r), byte(g), byte(b))
 }
 
-/// The `i`-th colour: [`FIRST`], then golden-angle hues at two alternating lightnesses.
+/// The `i`-th colour: ten categorical colours first, then golden-angle hues at two alternating lightnesses.
 pub fn color_at(i: usize) -> RGBColor {
     match FIRST.get(i) {
         Some(c) => *c,
