@@ -23,7 +23,68 @@
 use std::os::unix::fs::{DirBuilderExt, MetadataExt};
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+/// Why the private root (or the `XDG_RUNTIME_DIR` it would live in) is not used; each message
+/// names the path and what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum PrivateDirError {
+    /// The directory could not be inspected (`lstat` failed).
+    #[error("{}", path.display())]
+    Stat {
+        /// The directory.
+        path: PathBuf,
+        /// `lstat`'s error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The directory could not be created.
+    #[error("creating {}", path.display())]
+    Create {
+        /// The directory.
+        path: PathBuf,
+        /// `mkdir`'s error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The path is a symbolic link.
+    #[error(
+        "refusing {}: it is a symbolic link (another user may have planted it); remove it",
+        path.display()
+    )]
+    Symlink {
+        /// The path.
+        path: PathBuf,
+    },
+    /// The path is not a directory.
+    #[error("refusing {}: it is not a directory; remove it", path.display())]
+    NotADirectory {
+        /// The path.
+        path: PathBuf,
+    },
+    /// The directory belongs to another user.
+    #[error(
+        "refusing {}: it is owned by {}, not by this user ({}); remove it or set XDG_RUNTIME_DIR to a directory of yours",
+        path.display(),
+        user_name(*owner),
+        user_name(euid())
+    )]
+    Owner {
+        /// The directory.
+        path: PathBuf,
+        /// Its owner's uid.
+        owner: u32,
+    },
+    /// The directory is open to group or others.
+    #[error(
+        "refusing {}: its mode is {mode:04o}, open to other users; `chmod 700` it or remove it",
+        path.display()
+    )]
+    Mode {
+        /// The directory.
+        path: PathBuf,
+        /// Its permission bits (`mode & 0o7777`).
+        mode: u32,
+    },
+}
 
 /// This process's effective user id.
 pub fn euid() -> u32 {
@@ -46,42 +107,36 @@ pub fn user_name(uid: u32) -> String {
 }
 
 /// Checks that `dir` is a real directory owned by this user, closed to group and others.
-fn check_private(dir: &Path) -> Result<()> {
-    let m =
-        std::fs::symlink_metadata(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
+fn check_private(dir: &Path) -> Result<(), PrivateDirError> {
+    let path = || dir.to_path_buf();
+    let m = std::fs::symlink_metadata(dir).map_err(|source| PrivateDirError::Stat {
+        path: path(),
+        source,
+    })?;
     if m.file_type().is_symlink() {
-        bail!(
-            "refusing {}: it is a symbolic link (another user may have planted it); remove it",
-            dir.display()
-        );
+        return Err(PrivateDirError::Symlink { path: path() });
     }
     if !m.is_dir() {
-        bail!(
-            "refusing {}: it is not a directory; remove it",
-            dir.display()
-        );
+        return Err(PrivateDirError::NotADirectory { path: path() });
     }
     if m.uid() != euid() {
-        bail!(
-            "refusing {}: it is owned by {}, not by this user ({}); remove it or set XDG_RUNTIME_DIR to a directory of yours",
-            dir.display(),
-            user_name(m.uid()),
-            user_name(euid())
-        );
+        return Err(PrivateDirError::Owner {
+            path: path(),
+            owner: m.uid(),
+        });
     }
     if m.mode() & 0o077 != 0 {
-        bail!(
-            "refusing {}: its mode is {:04o}, open to other users; `chmod 700` it or remove it",
-            dir.display(),
-            m.mode() & 0o7777
-        );
+        return Err(PrivateDirError::Mode {
+            path: path(),
+            mode: m.mode() & 0o7777,
+        });
     }
     Ok(())
 }
 
 /// The directory for iceoryx2's registries and sockets (see the module docs), created 0700
 /// if missing and checked; ends with `/` as iceoryx2 expects.
-pub fn private_root() -> Result<PathBuf> {
+pub fn private_root() -> Result<PathBuf, PrivateDirError> {
     let base = match std::env::var_os("XDG_RUNTIME_DIR").map(PathBuf::from) {
         Some(x) if x.is_absolute() && check_private(&x).is_ok() => x.join("pendulum-rt"),
         _ => PathBuf::from(format!("/tmp/pendulum-rt-{}", euid())),
@@ -89,7 +144,7 @@ pub fn private_root() -> Result<PathBuf> {
     match std::fs::DirBuilder::new().mode(0o700).create(&base) {
         Ok(()) => {}
         Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-        Err(e) => bail!("creating {}: {e}", base.display()),
+        Err(source) => return Err(PrivateDirError::Create { path: base, source }),
     }
     check_private(&base)?;
     let mut s = base.into_os_string();
@@ -128,6 +183,13 @@ mod tests {
         std::os::unix::fs::symlink(&open, &link).unwrap();
         let e = check_private(&link).unwrap_err().to_string();
         assert!(e.contains("symbolic link"), "{e}");
+        let e = check_private(&base.join("missing")).unwrap_err();
+        assert!(matches!(e, PrivateDirError::Stat { .. }), "{e:?}");
+        let full = format!("{:#}", anyhow::Error::from(e));
+        assert!(
+            full.contains("missing: ") && full.contains("No such file"),
+            "{full}"
+        );
         let _ = std::fs::remove_dir_all(&base);
     }
 }
