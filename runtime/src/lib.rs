@@ -30,7 +30,7 @@ pub use clock::{
 };
 pub use hist::{Hist, Summary};
 pub use rt::{
-    MachineInfo, RtGranted, RtRequest, apply, block_termination_signals, machine_info,
+    MachineInfo, RtError, RtGranted, RtRequest, apply, block_termination_signals, machine_info,
     prefault_stack,
 };
 pub use transport::{

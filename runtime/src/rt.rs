@@ -47,6 +47,57 @@ pub struct RtGranted {
     pub warnings: Vec<String>,
 }
 
+/// A real-time setting that was refused or could not be read back. [`apply`] records its
+/// message in [`RtGranted::warnings`]; the other functions return it.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RtError {
+    /// The CPU number is not below `CPU_SETSIZE`.
+    #[error("affinity to CPU {cpu} refused (CPU number >= {setsize}): not pinned")]
+    CpuOutOfRange {
+        /// The requested CPU.
+        cpu: usize,
+        /// `CPU_SETSIZE`.
+        setsize: usize,
+    },
+    /// `sched_setaffinity` failed.
+    #[error("affinity to CPU {cpu} refused ({}): not pinned", errno_name(errno))]
+    Affinity {
+        /// The requested CPU.
+        cpu: usize,
+        /// The system call's error (named in the message, so not a `source`).
+        errno: std::io::Error,
+    },
+    /// `sched_getaffinity` failed.
+    #[error("affinity read-back failed ({})", errno_name(errno))]
+    AffinityReadBack {
+        /// The system call's error (named in the message, so not a `source`).
+        errno: std::io::Error,
+    },
+    /// `SCHED_FIFO` at `priority` was refused.
+    #[error("SCHED_FIFO {priority} refused ({reason}): running {running}")]
+    Fifo {
+        /// The requested priority.
+        priority: u8,
+        /// Why: an errno name (`EPERM`, ...) or the refusal's text.
+        reason: String,
+        /// The policy the thread runs under instead.
+        running: String,
+    },
+    /// thread-priority refused the priority value 0 for `SCHED_OTHER`.
+    #[error("{reason}")]
+    PriorityValue {
+        /// thread-priority's text.
+        reason: String,
+    },
+    /// Switching to `SCHED_OTHER` was refused.
+    #[error("SCHED_OTHER refused: {0}")]
+    Normal(thread_priority::Error),
+    /// `pthread_sigmask` failed.
+    #[error("pthread_sigmask(SIG_BLOCK, {{SIGINT, SIGTERM}})")]
+    SignalMask(#[source] std::io::Error),
+}
+
 /// What a run maps and must be able to lock (iceoryx2's segments, the histograms, a trace of
 /// a few hundred thousand rows): below this memory-lock limit `mlockall` is not attempted.
 pub const MLOCK_NEEDED_BYTES: u64 = 512 << 20;
@@ -82,13 +133,13 @@ pub fn apply(req: &RtRequest) -> RtGranted {
 
     if let Some(cpu) = req.cpu {
         if let Err(w) = set_affinity(cpu) {
-            warnings.push(w);
+            warnings.push(w.to_string());
         }
     }
 
     if let Some(prio) = req.priority {
         if let Err(w) = set_fifo(prio) {
-            warnings.push(w);
+            warnings.push(w.to_string());
         }
     }
 
@@ -154,7 +205,7 @@ pub fn apply(req: &RtRequest) -> RtGranted {
     let cpu = match get_affinity() {
         Ok(v) => Some(v),
         Err(w) => {
-            warnings.push(w);
+            warnings.push(w.to_string());
             None
         }
     };
@@ -185,12 +236,10 @@ pub fn apply(req: &RtRequest) -> RtGranted {
     }
 }
 
-fn set_affinity(cpu: usize) -> Result<(), String> {
+fn set_affinity(cpu: usize) -> Result<(), RtError> {
     let setsize = libc::CPU_SETSIZE as usize;
     if cpu >= setsize {
-        return Err(format!(
-            "affinity to CPU {cpu} refused (CPU number >= {setsize}): not pinned"
-        ));
+        return Err(RtError::CpuOutOfRange { cpu, setsize });
     }
     // SAFETY: cpu_set_t is plain data; zeroed is the empty set.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
@@ -199,24 +248,24 @@ fn set_affinity(cpu: usize) -> Result<(), String> {
     // SAFETY: `set` is a valid cpu_set_t of the given size; pid 0 = calling thread.
     let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
     if rc != 0 {
-        let e = std::io::Error::last_os_error();
-        return Err(format!(
-            "affinity to CPU {cpu} refused ({}): not pinned",
-            errno_name(&e)
-        ));
+        return Err(RtError::Affinity {
+            cpu,
+            errno: std::io::Error::last_os_error(),
+        });
     }
     Ok(())
 }
 
-fn get_affinity() -> Result<Vec<usize>, String> {
+fn get_affinity() -> Result<Vec<usize>, RtError> {
     // SAFETY: cpu_set_t is plain data.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
     // SAFETY: `set` is a valid, writable cpu_set_t of the given size.
     let rc =
         unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) };
     if rc != 0 {
-        let e = std::io::Error::last_os_error();
-        return Err(format!("affinity read-back failed ({})", errno_name(&e)));
+        return Err(RtError::AffinityReadBack {
+            errno: std::io::Error::last_os_error(),
+        });
     }
     Ok((0..libc::CPU_SETSIZE as usize)
         // SAFETY: i < CPU_SETSIZE.
@@ -224,12 +273,11 @@ fn get_affinity() -> Result<Vec<usize>, String> {
         .collect())
 }
 
-fn set_fifo(prio: u8) -> Result<(), String> {
-    let refused = |why: &str| {
-        format!(
-            "SCHED_FIFO {prio} refused ({why}): running {}",
-            current_policy()
-        )
+fn set_fifo(prio: u8) -> Result<(), RtError> {
+    let refused = |why: &str| RtError::Fifo {
+        priority: prio,
+        reason: why.to_string(),
+        running: current_policy(),
     };
     if !(1..=99).contains(&prio) {
         return Err(refused("priority outside 1..=99"));
@@ -250,15 +298,16 @@ fn set_fifo(prio: u8) -> Result<(), String> {
 
 /// Puts the calling thread back under `SCHED_OTHER` (for helper threads that inherited
 /// SCHED_FIFO from the thread that spawned them but must never compete with the loop).
-pub fn make_this_thread_normal() -> Result<(), String> {
+pub fn make_this_thread_normal() -> Result<(), RtError> {
     thread_priority::set_thread_priority_and_policy(
         thread_priority::thread_native_id(),
         ThreadPriority::Crossplatform(
-            ThreadPriorityValue::try_from(0u8).map_err(|e| e.to_string())?,
+            ThreadPriorityValue::try_from(0u8)
+                .map_err(|reason| RtError::PriorityValue { reason })?,
         ),
         ThreadSchedulePolicy::Normal(thread_priority::NormalThreadSchedulePolicy::Other),
     )
-    .map_err(|e| format!("SCHED_OTHER refused: {e}"))
+    .map_err(RtError::Normal)
 }
 
 fn current_policy() -> String {
@@ -304,7 +353,7 @@ fn errno_name(e: &std::io::Error) -> String {
 /// the signal lands on the loop's thread, so call this in every other thread (or, if the loop
 /// does not run on the main thread, in the main thread before spawning the others). The
 /// termination flag itself is process-wide and is seen by every thread either way.
-pub fn block_termination_signals() -> anyhow::Result<()> {
+pub fn block_termination_signals() -> Result<(), RtError> {
     // SAFETY: sigset_t is plain data, initialised by sigemptyset before use.
     let mut set: libc::sigset_t = unsafe { std::mem::zeroed() };
     // SAFETY: `set` is a valid sigset_t; SIGINT/SIGTERM are valid signal numbers.
@@ -316,8 +365,7 @@ pub fn block_termination_signals() -> anyhow::Result<()> {
     // SAFETY: valid set pointer; the old mask is not needed.
     let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) };
     if rc != 0 {
-        return Err(anyhow::Error::from(std::io::Error::from_raw_os_error(rc))
-            .context("pthread_sigmask(SIG_BLOCK, {SIGINT, SIGTERM})"));
+        return Err(RtError::SignalMask(std::io::Error::from_raw_os_error(rc)));
     }
     Ok(())
 }
@@ -452,6 +500,38 @@ mod tests {
     fn policy_names() {
         assert_eq!(policy_name(libc::SCHED_FIFO), "SCHED_FIFO");
         assert_eq!(policy_name(libc::SCHED_OTHER | 0x4000_0000), "SCHED_OTHER");
+    }
+
+    #[test]
+    fn refusals_keep_their_messages() {
+        assert_eq!(
+            set_affinity(libc::CPU_SETSIZE as usize)
+                .unwrap_err()
+                .to_string(),
+            format!(
+                "affinity to CPU {0} refused (CPU number >= {0}): not pinned",
+                libc::CPU_SETSIZE
+            )
+        );
+        let e = RtError::Affinity {
+            cpu: 3,
+            errno: std::io::Error::from_raw_os_error(libc::EPERM),
+        };
+        assert_eq!(
+            e.to_string(),
+            "affinity to CPU 3 refused (EPERM): not pinned"
+        );
+        let e = set_fifo(0).unwrap_err().to_string();
+        assert!(
+            e.starts_with("SCHED_FIFO 0 refused (priority outside 1..=99): running SCHED_"),
+            "{e}"
+        );
+        let e = RtError::SignalMask(std::io::Error::from_raw_os_error(libc::EINVAL));
+        assert_eq!(
+            e.to_string(),
+            "pthread_sigmask(SIG_BLOCK, {SIGINT, SIGTERM})"
+        );
+        assert!(std::error::Error::source(&e).is_some());
     }
 
     #[test]
