@@ -33,7 +33,13 @@
 //! - Bounded memory: [`POOL_BLOCKS`] × [`BLOCK`] bytes (256 KiB), reserved at link time; call
 //!   [`prefault_pool`] at start-up so that no first-touch page fault happens in the loop.
 //! - Thread-safe frees: a block may be freed on any thread, in pool mode or not.
-//! - A double free of a pool block aborts the process (it is detected by the bitmap).
+//! - Freeing a pool block whose bit is clear aborts the process. That catches a second free of
+//!   a block only while nobody has taken the block again: after `p = alloc`, `free(p)`,
+//!   `q = alloc` with `q == p` (the pool hands the same block out again), a second `free(p)`
+//!   finds the bit set (by `q`), clears it and does not abort; the block is then free while `q`
+//!   still uses it, and the next allocation gives it a second owner. The bitmap cannot tell
+//!   the two frees apart; only the caller's `GlobalAlloc` contract (one free per allocation)
+//!   rules this out.
 //!
 //! # Limits
 //!
@@ -54,6 +60,14 @@
 //! ([`thread_counts`]) and process-wide ([`global_counts`]) as served by the pool or by
 //! [`System`]; a pool-mode request that went to [`System`] also counts as `pool_fallback`.
 //! Frees are not counted; [`pool_in_use`] gives the blocks currently taken.
+//!
+//! The process-wide counts are atomic `fetch_add`s and lose nothing. The per-thread counts
+//! are a plain `Cell` read-modify-write: if a signal handler that allocates interrupts this
+//! thread between the read and the write of a count, the handler's increment is overwritten
+//! and lost from [`thread_counts`] (the pool itself stays consistent: blocks are claimed with
+//! atomics). No handler these processes install allocates: signal-hook's flag handlers store
+//! to an atomic, the second-SIGINT exit calls `_exit`, and iceoryx2 installs none
+//! (`SignalHandlingMode::Disabled`).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::{Cell, UnsafeCell};
@@ -82,8 +96,10 @@ struct Block([u8; BLOCK]);
 #[repr(C, align(4096))]
 struct Pool(UnsafeCell<[Block; POOL_BLOCKS]>);
 
-// SAFETY: the memory of a block is only accessed by whoever holds its bit in `BITMAP` (taken
-// with Acquire, released with Release), so accesses through the cell never race.
+// SAFETY: the allocator and `prefault_pool` access a block's memory only while holding its bit
+// in `BITMAP` (taken with Acquire, released with Release), and a caller only between the
+// allocation and its one free (the `GlobalAlloc` contract), so accesses through the cell do
+// not race as long as callers keep that contract (see the module docs on double frees).
 unsafe impl Sync for Pool {}
 
 /// Zero-initialised, so it lives in `.bss` and costs no file size.
@@ -198,8 +214,9 @@ pub fn prefault_pool() {
             continue;
         };
         let p = block_ptr(w * 64 + bit);
-        // SAFETY: we hold the block's bit, so no one else accesses its 64 bytes; `p` is valid
-        // for writes (inside the static pool).
+        // SAFETY: we hold the block's bit, so no other owner exists while callers keep the
+        // `GlobalAlloc` contract (module docs: a double free can break that); `p` is valid for
+        // writes (inside the static pool).
         unsafe { ptr::write_volatile(p, 0) };
         release(w, bit);
     }
@@ -258,12 +275,14 @@ fn pool_take() -> Option<*mut u8> {
 }
 
 /// Releases block `64 * w + bit` (Release: our writes happen before the next owner's).
-/// Aborts on a double free.
+/// Aborts if the block is not taken; a second free after the block was handed out again is
+/// not detected (see the module docs).
 fn release(w: usize, bit: usize) {
     let mask = 1u64 << bit;
     let prev = BITMAP[w].fetch_and(!mask, Ordering::Release);
     if prev & mask == 0 {
-        // Freeing a free block: memory corruption. Panicking would allocate; abort instead.
+        // Freeing a block nobody holds: a double free (or a free of a pointer into the pool
+        // that was never handed out). Panicking would allocate; abort instead.
         std::process::abort();
     }
 }
@@ -307,8 +326,11 @@ impl RtAlloc {
 
 // SAFETY: pool blocks are 64 bytes and 64-aligned, so they satisfy every layout with
 // `size <= 64` and `align <= 64`; a block is handed out only after its bit was claimed
-// atomically and is returned only by `dealloc`/`realloc` of a pointer inside it, so no block is
-// given to two owners. Everything else is forwarded to `System` with the caller's contract.
+// atomically, and its bit is cleared only by `dealloc`/`realloc` of a pointer into it, which
+// the `GlobalAlloc` contract allows once per allocation: callers that keep the contract never
+// see a block given to two owners (a double free breaks it and is caught only if the block was
+// not handed out again in between, see the module docs). Everything else is forwarded to
+// `System` with the caller's contract.
 unsafe impl GlobalAlloc for RtAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         match Self::try_pool(layout) {
@@ -333,7 +355,8 @@ unsafe impl GlobalAlloc for RtAlloc {
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         match block_index(ptr) {
             Some(i) => release(i / 64, i % 64),
-            // SAFETY: not a pool pointer, so `System` allocated it with `layout`.
+            // SAFETY: `ptr` came from this allocator with `layout` (the caller's contract) and
+            // is not a pool pointer, so `System` allocated it with `layout`.
             None => unsafe { System.dealloc(ptr, layout) },
         }
     }
