@@ -454,7 +454,7 @@ impl ControllerLoop {
             refusal: reason.code(),
             ..TorqueSample::reply(s, self.cfg.incarnation, FLAG_REFUSAL)
         };
-        self.ports.publish_torque(&t)
+        Ok(self.ports.publish_torque(&t)?)
     }
 
     /// Steps the law on `s` and publishes its torque.

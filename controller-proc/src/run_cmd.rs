@@ -166,7 +166,7 @@ impl RunCmd {
             "plant",
             &self.rt.domain,
             self.peer_timeout_s,
-            |t, stop| lp.ports().wait_for_peer(t, stop),
+            |t, stop| Ok(lp.ports().wait_for_peer(t, stop)?),
         )?;
         let mut time = LoopTime::default();
         let mut loop_error = None;

@@ -326,7 +326,7 @@ pub fn run(cli: Cli) -> Result<bool> {
         "controller",
         &cli.rt.domain,
         cli.peer_timeout_s,
-        |t, stop| lp.ports().wait_for_peer(t, stop),
+        |t, stop| Ok(lp.ports().wait_for_peer(t, stop)?),
     )?;
 
     let done = Arc::new(AtomicBool::new(false));

@@ -485,7 +485,7 @@ impl PlantLoop {
     pub fn start_at(&mut self, t0_ns: u64) -> Result<()> {
         self.t0 = t0_ns;
         self.last_accept_ns = t0_ns;
-        self.ports.prepare_publish()
+        Ok(self.ports.prepare_publish()?)
     }
 
     /// Gives the loop the controller's liveness counters ([`runtime::liveness::PeerWatch`]).

@@ -20,10 +20,7 @@ fn ports(
     event::PortFactory<ipc::Service>,
 ) {
     let cfg = runtime::transport::domain_config(domain).expect("config");
-    let node = NodeBuilder::new()
-        .config(&cfg)
-        .create::<ipc::Service>()
-        .expect("node");
+    let node = runtime::transport::create_node(domain, &cfg, "example").expect("node");
     let ping = node
         .service_builder(&"bare/ping".try_into().unwrap())
         .event()

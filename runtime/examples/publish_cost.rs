@@ -7,7 +7,6 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use common::wire::{StateSample, WIRE_VERSION};
 use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
 use runtime::clock::{now_ns, sleep_until_ns};
 use runtime::rt::{RtRequest, apply};
 
@@ -17,10 +16,7 @@ fn main() {
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(300);
     let early: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(0) * 1000;
     let cfg = runtime::transport::domain_config("pubcost").unwrap();
-    let node = NodeBuilder::new()
-        .config(&cfg)
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = runtime::transport::create_node("pubcost", &cfg, "example").unwrap();
     let svc = node
         .service_builder(&"bench/state".try_into().unwrap())
         .publish_subscribe::<StateSample>()
@@ -41,10 +37,7 @@ fn main() {
     let ready = Arc::new(AtomicU64::new(0));
     let rd = Arc::clone(&ready);
     let h = std::thread::spawn(move || {
-        let node = NodeBuilder::new()
-            .config(&cfg2)
-            .create::<ipc::Service>()
-            .unwrap();
+        let node = runtime::transport::create_node("pubcost", &cfg2, "example").unwrap();
         let svc = node
             .service_builder(&"bench/state".try_into().unwrap())
             .publish_subscribe::<StateSample>()

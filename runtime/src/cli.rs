@@ -58,7 +58,13 @@ pub fn exit_status(name: &str, result: anyhow::Result<()>) -> std::process::Exit
             let msg = format!("{e:#}").replace('\n', " ");
             eprintln!("{name}: error: {msg}");
             // an iceoryx2 failure: its own name on a second, indented line, for bug reports
-            if let Some(p) = e.downcast_ref::<crate::transport::PortError>() {
+            let port = e.chain().find_map(|c| {
+                c.downcast_ref::<crate::transport::PortError>().or_else(|| {
+                    c.downcast_ref::<crate::transport::TransportError>()
+                        .and_then(crate::transport::TransportError::port_error)
+                })
+            });
+            if let Some(p) = port {
                 eprintln!("    (iceoryx2: {})", p.iceoryx2);
             }
             std::process::ExitCode::from(if usage { 2 } else { 1 })

@@ -34,6 +34,6 @@ pub use rt::{
     prefault_stack,
 };
 pub use transport::{
-    CleanupReport, ControllerPorts, PlantPorts, leftover_files, termination_requested,
-    validate_domain,
+    CleanupReport, ControllerPorts, PlantPorts, TransportError, leftover_files,
+    termination_requested, validate_domain,
 };

@@ -99,17 +99,13 @@ fn peer_nodes(config: &iceoryx2::config::Config, name: &str) -> (Vec<(u128, i32)
 
 /// Removes the domain's dead nodes (their ports, services' registrations, files); returns how
 /// many.
-fn cleanup_dead(config: &iceoryx2::config::Config) -> u64 {
+fn cleanup_dead(domain: &str, config: &iceoryx2::config::Config) -> u64 {
     let mut cfg = config.clone();
     cfg.global.node.cleanup_dead_nodes_on_creation = false;
-    let Ok(node) = NodeBuilder::new()
-        .config(&cfg)
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-    else {
-        return 0;
-    };
-    node.try_cleanup_dead_nodes().cleanups
+    match crate::transport::create_node(domain, &cfg, "peer-watch clean-up") {
+        Ok(node) => node.try_cleanup_dead_nodes().cleanups,
+        Err(_) => 0,
+    }
 }
 
 impl PeerWatch {
@@ -117,6 +113,7 @@ impl PeerWatch {
     /// `"controller"`) in `domain`.
     pub fn start(domain: &str, peer: &'static str) -> Result<Self> {
         let config = crate::transport::domain_config(domain)?;
+        let domain = domain.to_string();
         let events = Arc::new(PeerEvents::default());
         let stop = Arc::new(AtomicBool::new(false));
         let (ev, st) = (Arc::clone(&events), Arc::clone(&stop));
@@ -125,7 +122,7 @@ impl PeerWatch {
             .spawn(move || {
                 let _ = crate::rt::block_termination_signals();
                 let _ = crate::rt::make_this_thread_normal();
-                watch(&config, peer, &ev, &st);
+                watch(&domain, &config, peer, &ev, &st);
             })
             .context("spawning the peer-watch thread")?;
         Ok(Self {
@@ -146,7 +143,13 @@ impl PeerWatch {
     }
 }
 
-fn watch(config: &iceoryx2::config::Config, peer: &str, ev: &PeerEvents, stop: &AtomicBool) {
+fn watch(
+    domain: &str,
+    config: &iceoryx2::config::Config,
+    peer: &str,
+    ev: &PeerEvents,
+    stop: &AtomicBool,
+) {
     // the peers being watched: (node id, pidfd); dead node ids already counted
     let mut watched: Vec<(u128, libc::c_int)> = Vec::new();
     let mut counted: Vec<u128> = Vec::new();
@@ -164,7 +167,7 @@ fn watch(config: &iceoryx2::config::Config, peer: &str, ev: &PeerEvents, stop: &
         ev.last_end_ns.store(noticed, Ordering::Relaxed);
         ev.deaths.fetch_add(new.len() as u64, Ordering::Release);
         ev.cleaned
-            .fetch_add(cleanup_dead(config), Ordering::Relaxed);
+            .fetch_add(cleanup_dead(domain, config), Ordering::Relaxed);
         new.len() as u64
     };
     while !stop.load(Ordering::Relaxed) {
