@@ -3,7 +3,7 @@
 //! # Domain
 //!
 //! A domain is a short name (see [`validate_domain`]). Each process builds its iceoryx2
-//! [`Config`] from `Config::default()` (no config file is read) with the global prefix
+//! [`Config`](iceoryx2::config::Config) from `Config::default()` (no config file is read) with the global prefix
 //! [`domain_prefix`] = `iox2.<domain>.` and creates its node with `NodeBuilder::config`. Every
 //! file iceoryx2 creates (shared memory in `/dev/shm`, service/node files and event sockets
 //! under `/tmp/iceoryx2`) starts with that prefix, and every lookup (services, nodes) filters
@@ -52,7 +52,7 @@
 //! node-counter segment (`…node.0_10_0.global_mgmt` in /dev/shm, which iceoryx2 never removes
 //! itself), so nothing of the domain is left ([`leftover_files`]). Nodes are created, and that
 //! segment removed, under a lock that keeps the removal out of a concurrent node creation
-//! ([`node`](self::node) says exactly what it covers).
+//! ([`node`] says exactly what it covers).
 //!
 //! # Errors
 //!
@@ -62,11 +62,11 @@
 //!
 //! # Layout
 //!
-//! [`config`](self::config): the domain and its iceoryx2 configuration;
-//! [`error`](self::error): the errors; [`signals`](self::signals): the termination flag;
-//! [`node`](self::node): node creation and the node-counter segment;
-//! [`ports`](self::ports) over [`endpoint`](self::endpoint): the ports of both processes;
-//! [`scan`](self::scan): the domain's files, its live nodes, clean-up.
+//! [`config`]: the domain and its iceoryx2 configuration;
+//! [`error`]: the errors; [`signals`]: the termination flag;
+//! [`node`]: node creation and the node-counter segment;
+//! [`ports`] over `endpoint`: the ports of both processes;
+//! [`scan`]: the domain's files, its live nodes, clean-up.
 
 pub mod config;
 mod endpoint;

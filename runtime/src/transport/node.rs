@@ -6,7 +6,7 @@
 //! /dev/shm) holding a counter that feeds node ids. `NodeBuilder::create` opens it (creating
 //! it if missing), increments the counter and unmaps it again before it registers the node;
 //! no node owns it and iceoryx2 never removes it. The last node of the domain to leave removes
-//! it here ([`remove_domain_segment_if_unused`]), so that nothing of a finished run is left.
+//! it here (`remove_domain_segment_if_unused`), so that nothing of a finished run is left.
 //!
 //! # The window, and the lock that closes it
 //!

@@ -1,5 +1,5 @@
 //! [`PlantPorts`] and [`ControllerPorts`]: the two processes' sides of the link, one type each
-//! over the common [`Endpoint`].
+//! over the common `Endpoint` (private).
 
 use std::time::Duration;
 
