@@ -423,7 +423,7 @@ impl ControllerLoop {
             refusal: reason.code(),
             ..TorqueSample::reply(s, self.cfg.incarnation, FLAG_REFUSAL)
         };
-        self.ports.publish_torque(&t)
+        Ok(self.ports.publish_torque(&t)?)
     }
 
     /// Steps the law on `s` and publishes its torque.
@@ -691,7 +691,7 @@ impl runtime::lifecycle::RtLoop for ControllerLoop {
     type End = RunEnd;
 
     fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool> {
-        self.ports.wait_for_peer(timeout, stop)
+        Ok(self.ports.wait_for_peer(timeout, stop)?)
     }
 
     fn watch_peer(&mut self, events: Arc<PeerEvents>) {
@@ -700,7 +700,7 @@ impl runtime::lifecycle::RtLoop for ControllerLoop {
 
     fn warm_up(&mut self) -> Result<()> {
         self.peer_seen();
-        self.ports.warm_up()
+        Ok(self.ports.warm_up()?)
     }
 
     fn run(&mut self) -> Result<RunEnd> {

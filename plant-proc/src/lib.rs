@@ -375,7 +375,7 @@ impl PlantLoop {
     pub fn start_at(&mut self, t0_ns: u64) -> Result<()> {
         self.t0 = t0_ns;
         self.last_accept_ns = t0_ns;
-        self.ports.prepare_publish()
+        Ok(self.ports.prepare_publish()?)
     }
 
     /// Gives the loop the controller's liveness counters ([`runtime::liveness::PeerWatch`]).
@@ -784,7 +784,7 @@ impl runtime::lifecycle::RtLoop for PlantLoop {
     type End = bool;
 
     fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool> {
-        self.ports.wait_for_peer(timeout, stop)
+        Ok(self.ports.wait_for_peer(timeout, stop)?)
     }
 
     fn watch_peer(&mut self, events: Arc<runtime::liveness::PeerEvents>) {
@@ -792,7 +792,7 @@ impl runtime::lifecycle::RtLoop for PlantLoop {
     }
 
     fn warm_up(&mut self) -> Result<()> {
-        self.ports.warm_up()
+        Ok(self.ports.warm_up()?)
     }
 
     /// `Ok(true)`: it stopped on a signal.

@@ -31,10 +31,10 @@ pub use clock::{
 };
 pub use hist::{Hist, Summary};
 pub use rt::{
-    MachineInfo, RtGranted, RtRequest, apply, block_termination_signals, machine_info,
+    MachineInfo, RtError, RtGranted, RtRequest, apply, block_termination_signals, machine_info,
     prefault_stack,
 };
 pub use transport::{
-    CleanupReport, ControllerPorts, PlantPorts, leftover_files, termination_requested,
-    validate_domain,
+    CleanupReport, ControllerPorts, PlantPorts, TransportError, leftover_files,
+    termination_requested, validate_domain,
 };

@@ -122,7 +122,8 @@ fn a_real_runs_report_validates_against_the_committed_schema_and_reads_back_type
 fn a_renamed_missing_or_unknown_key_is_an_error_naming_its_path() {
     let out = fresh_run();
     let good = read_json(&out.join("report.json"));
-    let cases: [(&str, fn(&mut serde_json::Value)); 3] = [
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit); 3] = [
         ("renamed", |v| {
             let c = v["processes"]["plant"]["counters"].as_object_mut().unwrap();
             let x = c.remove("takeovers").unwrap();
