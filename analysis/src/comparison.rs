@@ -90,13 +90,13 @@ impl Comparison {
                     first.period_ns()
                 ));
             }
-            if r.count("cycles") != first.count("cycles") {
+            if r.report().cycles != first.report().cycles {
                 warnings.push(format!(
                     "{} ran {} cycles, {} ran {}",
                     r.law(),
-                    r.count("cycles"),
+                    r.report().cycles,
                     first.law(),
-                    first.count("cycles")
+                    first.report().cycles
                 ));
             }
             if r.interrupted() {

@@ -73,7 +73,7 @@ fn read_trace(run: &Run, seconds: f64, kind: &'static str) -> Result<Trace> {
         u: vec![],
         source: format!("two-process run {}", run.dir().display()),
         kind,
-        run_s: run.count("cycles") as f64 * run.period_ns() as f64 / 1e9,
+        run_s: run.report().cycles as f64 * run.period_ns() as f64 / 1e9,
         run: Some(TraceRun {
             model: run.model().to_string(),
             period_ns: run.period_ns() as f64,

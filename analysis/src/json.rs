@@ -27,7 +27,7 @@ impl Comparison {
             };
             let mut o = json!({
                 "run_dir": r.run.dir().display().to_string(),
-                "cycles": r.run.count("cycles"),
+                "cycles": r.run.report().cycles,
                 "compute_ns": r.compute,
                 "compute_net_ns": r.compute_net,
                 "timer_overhead_ns": r.run.timer_overhead_ns(),
@@ -47,10 +47,10 @@ impl Comparison {
                 "state_latency_ns": r.state_latency,
                 "wake_lateness_ns": r.wake,
                 "probe_wake_lateness_ns": r.probe,
-                "deadline_misses": r.run.count("deadline_misses"),
-                "lost_samples": r.run.count("lost_samples"),
-                "rejected_samples": r.run.count("rejected_samples"),
-                "safe_torque_cycles": r.run.count("safe_torque_cycles"),
+                "deadline_misses": r.run.report().deadline_misses,
+                "lost_samples": r.run.report().lost_samples,
+                "rejected_samples": r.run.report().rejected_samples,
+                "safe_torque_cycles": r.run.report().safe_torque_cycles,
             });
             for (k, v) in r.run.law_facts_json() {
                 o[k] = v;
@@ -67,7 +67,7 @@ impl Comparison {
                      comments of analysis/src/lib.rs for every metric",
             "laws": laws,
             "law_order": self.rows.iter().map(|r| r.run.law().name()).collect::<Vec<_>>(),
-            "cycles": f.count("cycles"),
+            "cycles": f.report().cycles,
             "model": f.model(),
             "scenario": f.scenario(),
             "period_ns": f.period_ns(),

@@ -24,7 +24,7 @@ impl Comparison {
             setup.plant,
             f.scenario(),
             human_ns(f.period_ns() as f64),
-            f.count("cycles"),
+            f.report().cycles,
             setup.wake_mode,
             setup.cpu_model,
             setup.kernel,
@@ -90,7 +90,7 @@ impl Comparison {
                 q.max_iter,
                 q.tol,
                 q.limit_hits,
-                c.run.count("cycles"),
+                c.run.report().cycles,
                 q.umin,
                 q.umax,
                 q.dumin,
@@ -146,8 +146,8 @@ impl Comparison {
                     .metric("max_abs_u")
                     .map_or("–".into(), |v| format!("{v:.3}")),
                 r.round_trip.map_or("–".into(), |v| human_ns(v.p50 as f64)),
-                r.run.count("deadline_misses"),
-                r.run.count("lost_samples"),
+                r.run.report().deadline_misses,
+                r.run.report().lost_samples,
             );
         }
         let (oh50, ohmin, ohmax) = self.overhead();

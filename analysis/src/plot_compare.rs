@@ -45,7 +45,7 @@ pub fn percentiles(cmp: &Comparison, out: &Path) -> Result<()> {
         f.model(),
         f.scenario(),
         human_ns(f.period_ns() as f64),
-        f.count("cycles")
+        f.report().cycles
     );
     let p = PercentilePlot {
         title,

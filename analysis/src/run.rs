@@ -8,10 +8,11 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow, bail};
 use common::LawKind;
 use hdrhistogram::Histogram;
 use runtime::hist::Summary;
+use runtime::report::Report;
 use serde_json::{Value, json};
 
 /// One run directory, read: the law it ran, its scenario, model and period, and its report.
@@ -19,16 +20,10 @@ use serde_json::{Value, json};
 pub struct Run {
     /// The directory.
     dir: PathBuf,
-    /// Its report.json, parsed.
-    report: Value,
+    /// Its report.json, read.
+    report: Report,
     /// The law it ran (`law`).
     law: LawKind,
-    /// The scenario name (`scenario`).
-    scenario: String,
-    /// The model name (`model`).
-    model: String,
-    /// Sample period (`period_ns`), ns.
-    period_ns: u64,
 }
 
 /// The machine and real-time set-up a run recorded, as `compare.md`'s header shows it: each
@@ -93,49 +88,32 @@ pub struct Qp {
     pub json: Value,
 }
 
-/// A required string of report.json, or an error naming the file.
-fn required_str<'a>(report: &'a Value, key: &str, path: &Path) -> Result<&'a str> {
-    report[key]
-        .as_str()
-        .ok_or_else(|| anyhow!("{}: no \"{key}\" (a string) in the report", path.display()))
-}
-
-/// The text shown for a name: the string, or `?`.
-fn name_of(v: &Value) -> String {
-    v.as_str().unwrap_or("?").to_string()
-}
-
 impl Run {
-    /// Reads `dir/report.json`. `law` (a known law's name), `period_ns` (ns), `scenario` and
-    /// `model` are required; an error names the file.
+    /// Reads `dir/report.json` through the typed report ([`runtime::report::Report::load`]:
+    /// any schema version, a missing, renamed or unknown key is an error naming the file and
+    /// the key); the law must be one of [`LawKind::ALL`].
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join("report.json");
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!(
-                "reading {} (is {} a run directory of scripts/run.sh?)",
+        if !path.exists() {
+            bail!(
+                "reading {}: no such file (is {} a run directory of scripts/run.sh?)",
                 path.display(),
                 dir.display()
-            )
-        })?;
-        let report: Value =
-            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
-        let name = required_str(&report, "law", &path)?;
-        let law = LawKind::from_name(name)
-            .ok_or_else(|| anyhow!("{}: unknown law {name:?}", path.display()))?;
-        let period_ns = report["period_ns"].as_u64().ok_or_else(|| {
-            anyhow!(
-                "{}: no \"period_ns\" (a whole number of ns) in the report",
-                path.display()
-            )
-        })?;
+            );
+        }
+        let report = Report::load(&path)?;
+        let law = LawKind::from_name(&report.law)
+            .ok_or_else(|| anyhow!("{}: unknown law {:?}", path.display(), report.law))?;
         Ok(Self {
             dir: dir.to_path_buf(),
             law,
-            scenario: required_str(&report, "scenario", &path)?.to_string(),
-            model: required_str(&report, "model", &path)?.to_string(),
-            period_ns,
             report,
         })
+    }
+
+    /// The typed report.
+    pub fn report(&self) -> &Report {
+        &self.report
     }
 
     /// The run directory.
@@ -150,85 +128,83 @@ impl Run {
 
     /// The scenario (reference) name: step, ramp, square or sine.
     pub fn scenario(&self) -> &str {
-        &self.scenario
+        &self.report.scenario
     }
 
     /// The model name: paper, hanging or inverted.
     pub fn model(&self) -> &str {
-        &self.model
+        &self.report.model
     }
 
     /// Sample period, ns.
     pub fn period_ns(&self) -> u64 {
-        self.period_ns
+        self.report.period_ns
     }
 
-    /// A histogram summary of report.json (`histograms.<name>`, ns), if present.
+    /// A histogram summary of report.json (`histograms.<name>`, ns); `None` for a histogram
+    /// the run did not have (the probe's with `--no-probe`).
     pub fn summary(&self, name: &str) -> Option<Summary> {
-        serde_json::from_value(self.report["histograms"][name].clone()).ok()
+        self.report.histograms.get(name).copied()
     }
 
     /// `histograms.<name>` as recorded (`null` when absent), for compare.json.
     pub fn summary_json(&self, name: &str) -> Value {
-        self.report["histograms"][name].clone()
+        json!(self.summary(name))
     }
 
     /// `compute_net_ns` of report.json: compute time − the timer overhead, floored at 0, ns.
     pub fn compute_net(&self) -> Option<Summary> {
-        serde_json::from_value(self.report["compute_net_ns"].clone()).ok()
-    }
-
-    /// A top-level counter of report.json (0 when absent): `cycles`, `deadline_misses`,
-    /// `lost_samples`, `rejected_samples`, `safe_torque_cycles`.
-    pub fn count(&self, key: &str) -> u64 {
-        self.report[key].as_u64().unwrap_or(0)
+        Some(self.report.compute_net_ns)
     }
 
     /// The controller's timer overhead: median of 100 000 back-to-back `now()` pairs at
-    /// start-up (`timer_overhead.controller.p50_ns`), ns; 0 when absent.
+    /// start-up (`timer_overhead.controller.p50_ns`), ns.
     pub fn timer_overhead_ns(&self) -> u64 {
-        self.report["timer_overhead"]["controller"]["p50_ns"]
-            .as_u64()
-            .unwrap_or(0)
+        self.report.timer_overhead.controller.p50_ns
     }
 
     /// The run was interrupted (SIGINT/SIGTERM) before its last cycle.
     pub fn interrupted(&self) -> bool {
-        self.report["interrupted"].as_bool() == Some(true)
+        self.report.interrupted
     }
 
     /// The plant's torque deadline after publishing a state (`torque_deadline_ns`), ns.
     pub fn torque_deadline_ns(&self) -> Option<f64> {
-        self.report["torque_deadline_ns"].as_f64()
+        Some(self.report.torque_deadline_ns as f64)
     }
 
     /// A tracking metric of the plant's trace (`metrics.<name>`, see the crate's doc): `iae`,
-    /// `max_abs_u`, `max_abs_e`, `final_e`, `settling_time_2pct` (s; absent: never settled).
+    /// `max_abs_e`, `final_e`, `effort`, `max_abs_u`, `sum_abs_du`, `settling_time_2pct` and
+    /// `t10` (s; `None`: never reached). Panics on another name (a programming error).
     pub fn metric(&self, name: &str) -> Option<f64> {
-        self.report["metrics"][name].as_f64()
+        let m = &self.report.metrics;
+        match name {
+            "iae" => Some(m.iae),
+            "max_abs_e" => Some(m.max_abs_e),
+            "final_e" => Some(m.final_e),
+            "effort" => Some(m.effort),
+            "max_abs_u" => Some(m.max_abs_u),
+            "sum_abs_du" => Some(m.sum_abs_du),
+            "settling_time_2pct" => m.settling_time_2pct,
+            "t10" => m.t10,
+            _ => panic!("no tracking metric {name:?}"),
+        }
     }
 
     /// All tracking metrics as recorded, for compare.json.
     pub fn metrics_json(&self) -> Value {
-        self.report["metrics"].clone()
+        json!(self.report.metrics)
     }
 
     /// Whether the controller rehearsed each step on the plant's rehearsal sample
-    /// (`processes.controller.info.law_rehearsal`; absent in runs older than the option).
+    /// (`processes.controller.info.law_rehearsal`).
     pub fn law_rehearsal(&self) -> Option<bool> {
-        self.report["processes"]["controller"]["info"]["law_rehearsal"].as_bool()
+        Some(self.report.processes.controller.info.law_rehearsal)
     }
 
     /// The initial state [θ, θ̇] of the plant (`processes.plant.info.x0`), rad and rad/s.
     pub fn x0(&self) -> Option<[f64; 2]> {
-        self.report["processes"]["plant"]["info"]["x0"]
-            .as_array()
-            .map(|a| {
-                [
-                    a.first().and_then(Value::as_f64).unwrap_or(0.0),
-                    a.get(1).and_then(Value::as_f64).unwrap_or(0.0),
-                ]
-            })
+        Some(self.report.processes.plant.info.x0)
     }
 
     /// The per-law facts compare.json passes through as recorded: `torque_latency_ns`,
@@ -237,23 +213,20 @@ impl Run {
     /// `law_rehearsals`/`law_rehearsals_skipped` (counts) and `rt_thread`.
     pub fn law_facts_json(&self) -> Vec<(&'static str, Value)> {
         let r = &self.report;
-        let ctl = &r["processes"]["controller"];
+        let ctl = &r.processes.controller;
         vec![
             ("torque_latency_ns", self.summary_json("torque_latency_ns")),
             ("period_jitter_ns", self.summary_json("period_jitter_ns")),
-            (
-                "controller_cpu_percent",
-                r["cpu_percent"]["controller"].clone(),
-            ),
+            ("controller_cpu_percent", json!(r.cpu_percent.controller)),
             ("metrics", self.metrics_json()),
-            ("x0", r["processes"]["plant"]["info"]["x0"].clone()),
-            ("law_rehearsal", ctl["info"]["law_rehearsal"].clone()),
-            ("law_rehearsals", ctl["counters"]["law_rehearsals"].clone()),
+            ("x0", json!(r.processes.plant.info.x0)),
+            ("law_rehearsal", json!(ctl.info.law_rehearsal)),
+            ("law_rehearsals", json!(ctl.counters.law_rehearsals)),
             (
                 "law_rehearsals_skipped",
-                ctl["counters"]["law_rehearsals_skipped"].clone(),
+                json!(ctl.counters.law_rehearsals_skipped),
             ),
-            ("rt_thread", r["rt_thread"].clone()),
+            ("rt_thread", json!(r.rt_thread)),
         ]
     }
 
@@ -262,34 +235,35 @@ impl Run {
     pub fn setup_json(&self) -> Vec<(&'static str, Value)> {
         let r = &self.report;
         vec![
-            ("plant", r["plant"].clone()),
-            ("wake_mode", r["wake_mode"].clone()),
+            ("plant", json!(r.plant)),
+            ("wake_mode", json!(r.wake_mode)),
             (
                 "law_rehearsal",
-                r["processes"]["controller"]["info"]["law_rehearsal"].clone(),
+                json!(r.processes.controller.info.law_rehearsal),
             ),
-            ("rt", r["rt"].clone()),
-            ("machine", r["machine"].clone()),
+            ("rt", json!(r.rt)),
+            ("machine", json!(r.machine)),
         ]
     }
 
     /// The machine and real-time set-up, as shown.
     pub fn setup(&self) -> Setup {
         let r = &self.report;
-        let (m, rt) = (&r["machine"], &r["rt"]);
+        let (m, rt) = (&r.machine, &r.rt);
+        let cpu = |c: &Option<Vec<usize>>| json!(c).to_string();
         Setup {
-            plant: name_of(&r["plant"]),
-            wake_mode: name_of(&r["wake_mode"]),
-            cpu_model: name_of(&m["cpu_model"]),
-            kernel: name_of(&m["kernel"]),
-            preemption: name_of(&m["preemption"]),
-            cpus: m["cpus"].to_string(),
-            plant_cpu: rt["plant"]["cpu"].to_string(),
-            controller_cpu: rt["controller"]["cpu"].to_string(),
-            plant_policy: name_of(&rt["plant"]["policy"]),
-            plant_priority: rt["plant"]["priority"].to_string(),
-            controller_policy: name_of(&rt["controller"]["policy"]),
-            controller_priority: rt["controller"]["priority"].to_string(),
+            plant: r.plant.clone(),
+            wake_mode: r.wake_mode.clone(),
+            cpu_model: m.cpu_model.clone(),
+            kernel: m.kernel.clone(),
+            preemption: m.preemption.clone(),
+            cpus: m.cpus.to_string(),
+            plant_cpu: cpu(&rt.plant.cpu),
+            controller_cpu: cpu(&rt.controller.cpu),
+            plant_policy: rt.plant.policy.clone(),
+            plant_priority: rt.plant.priority.to_string(),
+            controller_policy: rt.controller.policy.clone(),
+            controller_priority: rt.controller.priority.to_string(),
         }
     }
 
@@ -299,26 +273,26 @@ impl Run {
         if !self.law.constrained() {
             return None;
         }
-        let q = &self.report["qp"];
-        let l = &self.report["processes"]["controller"]["info"]["limits"];
+        let q = &self.report.qp;
+        let l = &self.report.processes.controller.info.limits;
         Some(Qp {
-            sweeps_p50: q["sweeps"]["p50"].clone(),
-            sweeps_p90: q["sweeps"]["p90"].clone(),
-            sweeps_p99: q["sweeps"]["p99"].clone(),
-            sweeps_max: q["sweeps"]["max"].as_u64().unwrap_or(0),
-            sweeps_mean: q["sweeps"]["mean"].as_f64().unwrap_or(0.0),
-            limit_hits: q["limit_hits"].clone(),
-            max_iter: q["max_iter"].clone(),
-            tol: q["tol"].clone(),
-            umin: l["umin"].clone(),
-            umax: l["umax"].clone(),
-            dumin: l["dumin"].clone(),
-            dumax: l["dumax"].clone(),
+            sweeps_p50: json!(q.sweeps.p50),
+            sweeps_p90: json!(q.sweeps.p90),
+            sweeps_p99: json!(q.sweeps.p99),
+            sweeps_max: q.sweeps.max,
+            sweeps_mean: q.sweeps.mean,
+            limit_hits: json!(q.limit_hits),
+            max_iter: json!(q.max_iter),
+            tol: json!(q.tol),
+            umin: json!(l.umin),
+            umax: json!(l.umax),
+            dumin: json!(l.dumin),
+            dumax: json!(l.dumax),
             json: json!({
-                "sweeps": q["sweeps"],
-                "limit_hits": q["limit_hits"],
-                "max_iter": q["max_iter"],
-                "tol": q["tol"],
+                "sweeps": q.sweeps,
+                "limit_hits": q.limit_hits,
+                "max_iter": q.max_iter,
+                "tol": q.tol,
                 "limits": l,
             }),
         })
@@ -339,6 +313,13 @@ impl Run {
 mod tests {
     use super::*;
 
+    /// The newest committed run of docs/results/runs (a law's report.json).
+    fn committed(law: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../docs/results/runs")
+            .join(law)
+    }
+
     /// A scratch run directory holding `report`.
     fn run_dir(tag: &str, report: &Value) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("analysis-run-{tag}-{}", std::process::id()));
@@ -348,10 +329,13 @@ mod tests {
     }
 
     #[test]
-    fn a_report_without_law_or_period_is_refused_naming_the_file() {
-        let full = json!({"law": "ppid", "period_ns": 100_000_000u64, "scenario": "step",
-                          "model": "inverted"});
-        for key in ["law", "period_ns", "scenario", "model"] {
+    fn a_report_without_a_required_key_is_refused_naming_the_file_and_the_key() {
+        // a schema-2 report: a committed run, read through the upgrade and written again
+        let run = Run::load(&committed("ppid")).unwrap();
+        assert_eq!(run.law(), LawKind::Ppid);
+        let mut full = json!(run.report());
+        full["schema_version"] = json!(runtime::report::SCHEMA_VERSION);
+        for key in ["law", "period_ns", "scenario", "model", "cycles"] {
             let mut r = full.clone();
             r.as_object_mut().unwrap().remove(key);
             let dir = run_dir(key, &r);
@@ -360,20 +344,13 @@ mod tests {
             assert!(e.contains(&file) && e.contains(key), "{key}: {e}");
             let _ = std::fs::remove_dir_all(&dir);
         }
-        let dir = run_dir("ok", &full);
-        let run = Run::load(&dir).unwrap();
-        assert_eq!((run.law(), run.period_ns()), (LawKind::Ppid, 100_000_000));
-        assert_eq!(run.count("cycles"), 0);
-        assert!(run.qp().is_none() && !run.interrupted());
-        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
     fn an_unknown_law_is_refused_naming_the_file() {
-        let dir = run_dir(
-            "unknown",
-            &json!({"law": "nope", "period_ns": 1, "scenario": "step", "model": "inverted"}),
-        );
+        let mut r = json!(Run::load(&committed("gpc")).unwrap().report());
+        r["law"] = "nope".into();
+        let dir = run_dir("unknown", &r);
         let e = format!("{:#}", Run::load(&dir).unwrap_err());
         assert!(
             e.contains("report.json") && e.contains("unknown law \"nope\""),

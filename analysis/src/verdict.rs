@@ -126,22 +126,22 @@ impl Comparison {
         let misses: u64 = self
             .rows
             .iter()
-            .map(|r| r.run.count("deadline_misses"))
+            .map(|r| r.run.report().deadline_misses)
             .sum();
-        let lost: u64 = self.rows.iter().map(|r| r.run.count("lost_samples")).sum();
+        let lost: u64 = self.rows.iter().map(|r| r.run.report().lost_samples).sum();
         if misses == 0 && lost == 0 {
             let _ = write!(s, " No law missed a torque deadline or lost a sample.");
         } else {
             let who: Vec<String> = self
                 .rows
                 .iter()
-                .filter(|r| r.run.count("deadline_misses") + r.run.count("lost_samples") > 0)
+                .filter(|r| r.run.report().deadline_misses + r.run.report().lost_samples > 0)
                 .map(|r| {
                     format!(
                         "`{}` {} missed / {} lost",
                         r.run.law(),
-                        r.run.count("deadline_misses"),
-                        r.run.count("lost_samples")
+                        r.run.report().deadline_misses,
+                        r.run.report().lost_samples
                     )
                 })
                 .collect();
@@ -150,7 +150,7 @@ impl Comparison {
             for r in self
                 .rows
                 .iter()
-                .filter(|r| r.run.count("deadline_misses") + r.run.count("lost_samples") > 0)
+                .filter(|r| r.run.report().deadline_misses + r.run.report().lost_samples > 0)
             {
                 let deadline = r.run.torque_deadline_ns().unwrap_or(period / 2.0);
                 let share = 100.0 * r.compute.max as f64 / deadline.max(1.0);
@@ -216,7 +216,7 @@ impl Comparison {
                 let deadline = r.run.torque_deadline_ns().unwrap_or(period / 2.0);
                 r.compute.max as f64 >= 0.5 * deadline
             })
-            .map(|r| r.run.count("deadline_misses"))
+            .map(|r| r.run.report().deadline_misses)
             .sum();
         let _ = write!(
             s,

@@ -28,23 +28,22 @@ fn synthetic_run(root: &Path, law: LawKind, base_ns: u64) -> PathBuf {
     }
     h.close_interval(runtime::clock::now_ns());
     h.write_hlog(&dir.join("compute_ns.hlog")).unwrap();
-    let compute = serde_json::to_value(h.summary()).unwrap();
-    let mut report = json!({
-        "law": law.name(),
-        "period_ns": 100_000_000u64,
-        "scenario": "step",
-        "model": "inverted",
-        "plant": "nonlinear",
-        "cycles": 20,
-        "deadline_misses": 0,
-        "lost_samples": 0,
-        "histograms": { "compute_ns": compute },
-        "metrics": { "iae": 0.5, "max_abs_u": 1.0, "settling_time_2pct": 2.0 },
-    });
-    if law.constrained() {
-        report["qp"] = json!({ "sweeps": { "p50": 0, "p90": 0, "p99": 0, "max": 0, "mean": 0.0 },
-                               "limit_hits": 0, "max_iter": 100, "tol": 1e-9 });
-    }
+    // a committed run's report (read through the upgrade), made this law's
+    let template =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/results/runs/ppid/report.json");
+    let mut r = runtime::report::Report::load(&template).unwrap();
+    r.schema_version = runtime::report::SCHEMA_VERSION;
+    r.law = law.name().into();
+    r.processes.controller.info.law = law.name().into();
+    r.cycles = 20;
+    r.histograms.compute_ns = h.summary();
+    r.compute_net_ns = h.summary();
+    r.metrics.iae = 0.5;
+    r.metrics.max_abs_u = 1.0;
+    r.metrics.settling_time_2pct = Some(2.0);
+    r.qp.max_iter = 100;
+    r.qp.tol = 1e-9;
+    let report = json!(r);
     std::fs::write(dir.join("report.json"), report.to_string()).unwrap();
     dir
 }

@@ -68,7 +68,9 @@ fn version(v: &Value) -> Result<Option<u64>> {
     match v.get("schema_version") {
         None => Ok(None),
         Some(n) => match n.as_u64() {
-            Some(n) if n == u64::from(super::SCHEMA_VERSION) => Ok(Some(n)),
+            // 1 with the key present: a schema-1 file upgraded by this build and written again
+            // (the current layout)
+            Some(n) if n == 1 || n == u64::from(super::SCHEMA_VERSION) => Ok(Some(n)),
             Some(n) => bail!(
                 "schema_version {n}: this build reads 1 to {} (a newer pendulum-rt wrote it?)",
                 super::SCHEMA_VERSION
