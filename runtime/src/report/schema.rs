@@ -321,9 +321,9 @@ pub struct ControllerInfo {
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct ProcessReport<C, H, I> {
-    /// The layout version ([`SCHEMA_VERSION`]; 1 for a file read through [`upgrade`]).
+    /// The layout version ([`super::SCHEMA_VERSION`]; 1 for a file read through [`super::upgrade`]).
     pub schema_version: u32,
-    /// The program that wrote it ([`TOOL_VERSION`]; empty for schema 1).
+    /// The program that wrote it ([`super::TOOL_VERSION`]; empty for schema 1).
     pub tool_version: String,
     /// The writing process's command line (argv; empty for schema 1).
     pub cmdline: Vec<String>,
@@ -380,9 +380,9 @@ pub struct Processes {
 #[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
 #[serde(deny_unknown_fields)]
 pub struct Report {
-    /// The layout version ([`SCHEMA_VERSION`]; 1 for a file read through [`upgrade`]).
+    /// The layout version ([`super::SCHEMA_VERSION`]; 1 for a file read through [`super::upgrade`]).
     pub schema_version: u32,
-    /// The program that merged it ([`TOOL_VERSION`]; empty for schema 1).
+    /// The program that merged it ([`super::TOOL_VERSION`]; empty for schema 1).
     pub tool_version: String,
     /// The merging command's command line (argv; empty for schema 1); each process's own is
     /// in `processes`.
@@ -391,7 +391,7 @@ pub struct Report {
     pub start_time: String,
     /// The later of the two processes' end times, UTC, RFC 3339 (empty for schema 1).
     pub end_time: String,
-    /// Keys a file of an older schema did not have, filled by [`upgrade`] with 0, `false`,
+    /// Keys a file of an older schema did not have, filled by [`super::upgrade`] with 0, `false`,
     /// -1 (timer slack), empty or `null`; never written by this build.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub not_recorded: Vec<String>,
