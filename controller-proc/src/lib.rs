@@ -31,7 +31,7 @@
 //! ones are counted (`stale_skipped`). A state older than or equal to the last answered one of
 //! the session, one whose sequence number is further ahead than the time since the last one
 //! allows, one stamped in the future, or malformed, is rejected and counted by reason
-//! ([`RejectionCounts`]).
+//! ([`common::wire::RejectionCounts`]).
 //!
 //! A sample from a plant with another model, w0 or period than this controller's design is a
 //! configuration error: the controller sends the plant a refusal ([`FLAG_REFUSAL`]) saying
@@ -231,15 +231,12 @@ impl ControllerLoop {
         law: Box<dyn ControlLaw>,
     ) -> Result<Self> {
         let cap = cfg.capacity;
-        let intervals = ((cap as u64).saturating_mul(cfg.period_ns) / 1_000_000_000 + 4) as usize;
-        let mut hists = ControllerHists {
-            state_latency: Hist::new("state_latency_ns", cap)?,
-            compute: Hist::new("compute_ns", cap)?,
-            qp_sweeps: Hist::new("qp_sweeps", cap)?,
+        let p = cfg.period_ns;
+        let hists = ControllerHists {
+            state_latency: Hist::for_run("state_latency_ns", cap, p)?,
+            compute: Hist::for_run("compute_ns", cap, p)?,
+            qp_sweeps: Hist::for_run("qp_sweeps", cap, p)?,
         };
-        for h in hists.all_mut() {
-            h.reserve_intervals(intervals);
-        }
         let ts = cfg.period_ns as f64 / 1e9;
         ports.prepare_publish()?;
         Ok(Self {

@@ -325,21 +325,13 @@ impl PlantLoop {
         // touch the trace memory now so the loop never page-faults on it
         trace.resize(cap, TraceRow::default());
         trace.clear();
-        let intervals = (cap as u64).saturating_mul(cfg.period_ns) / 1_000_000_000 + 4;
-        let mut hists = PlantHists {
-            wake_lateness: Hist::new("wake_lateness_ns", cap)?,
-            period_jitter: Hist::new("period_jitter_ns", cap)?,
-            torque_latency: Hist::new("torque_latency_ns", cap)?,
-            round_trip: Hist::new("round_trip_ns", cap)?,
+        let p = cfg.period_ns;
+        let hists = PlantHists {
+            wake_lateness: Hist::for_run("wake_lateness_ns", cap, p)?,
+            period_jitter: Hist::for_run("period_jitter_ns", cap, p)?,
+            torque_latency: Hist::for_run("torque_latency_ns", cap, p)?,
+            round_trip: Hist::for_run("round_trip_ns", cap, p)?,
         };
-        for h in [
-            &mut hists.wake_lateness,
-            &mut hists.period_jitter,
-            &mut hists.torque_latency,
-            &mut hists.round_trip,
-        ] {
-            h.reserve_intervals(intervals as usize);
-        }
         let plant = Plant::new(cfg.plant, cfg.kind, cfg.x0);
         Ok(Self {
             cfg,

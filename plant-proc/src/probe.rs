@@ -32,10 +32,7 @@ impl Probe {
         cycles: u64,
         capacity: usize,
     ) -> Result<Self> {
-        let mut hist = Hist::new("probe_wake_lateness_ns", capacity)?;
-        hist.reserve_intervals(
-            ((capacity as u64).saturating_mul(period_ns) / 1_000_000_000 + 4) as usize,
-        );
+        let mut hist = Hist::for_run("probe_wake_lateness_ns", capacity, period_ns)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::Builder::new()

@@ -169,6 +169,16 @@ impl Hist {
         })
     }
 
+    /// The histogram of a loop that runs `capacity` cycles (values kept) of `period_ns`: as
+    /// [`Hist::new`], with room for one interval boundary per [`DEFAULT_INTERVAL_NS`] of the
+    /// run plus 4. The one set-up both processes and the probe use.
+    pub fn for_run(name: &'static str, capacity: usize, period_ns: u64) -> Result<Self> {
+        let mut h = Self::new(name, capacity)?;
+        let run_ns = (capacity as u64).saturating_mul(period_ns);
+        h.reserve_intervals((run_ns / DEFAULT_INTERVAL_NS + 4) as usize);
+        Ok(h)
+    }
+
     /// Reserves room for `intervals` interval boundaries (default 1024). Call before the loop.
     pub fn reserve_intervals(&mut self, intervals: usize) {
         self.marks
