@@ -48,6 +48,7 @@ fn main() {
             cpu: Some(1),
             priority: Some(80),
             mlock: true,
+            cpu_dma_latency_us: None,
         });
         println!("ready");
         for _ in 0..n {
@@ -79,6 +80,7 @@ fn main() {
         cpu: Some(0),
         priority: Some(80),
         mlock: true,
+        cpu_dma_latency_us: None,
     });
     let period = (period_ms * 1e6) as u64;
     let t0 = now_ns() + 50_000_000;

@@ -48,6 +48,7 @@ fn main() {
             cpu: Some(1),
             priority: Some(80),
             mlock: false,
+            cpu_dma_latency_us: None,
         });
         rd.store(1, Ordering::Release);
         let mut got = 0;
@@ -69,6 +70,7 @@ fn main() {
         cpu: Some(0),
         priority: Some(80),
         mlock: true,
+        cpu_dma_latency_us: None,
     });
     let mut lat = vec![];
     let (mut loan, mut send, mut notify) = (vec![], vec![], vec![]);

@@ -88,6 +88,28 @@ pub struct RtFlags {
     /// iceoryx2 domain: processes meet only within the same domain (1–32 of A–Z a–z 0–9 _ -).
     #[arg(long, default_value = "pendulum")]
     pub domain: String,
+    /// Hold the CPU wake-up latency target (/dev/cpu_dma_latency, PM QoS) at this many µs
+    /// for the whole run, as cyclictest does: 0 keeps the CPUs out of deep idle, so a wake-up
+    /// does not pay for leaving it and the caches stay warm. `off`: leave it alone. Needs root;
+    /// without it one warning, and the run goes on.
+    #[arg(long, default_value = "0", value_parser = parse_dma_latency, value_name = "US|off")]
+    pub cpu_dma_latency_us: DmaLatency,
+}
+
+/// `--cpu-dma-latency-us`: a target in µs, or off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DmaLatency(pub Option<u32>);
+
+fn parse_dma_latency(s: &str) -> Result<DmaLatency, String> {
+    if s == "off" {
+        return Ok(DmaLatency(None));
+    }
+    match s.parse::<u32>() {
+        Ok(us) if us <= 2_000_000_000 => Ok(DmaLatency(Some(us))),
+        _ => Err(format!(
+            "{s:?}: a whole number of µs from 0 to 2000000000, or off"
+        )),
+    }
 }
 
 impl RtFlags {
@@ -97,6 +119,7 @@ impl RtFlags {
             cpu: self.cpu,
             priority: self.priority,
             mlock: !self.no_mlock,
+            cpu_dma_latency_us: self.cpu_dma_latency_us.0,
         }
     }
 

@@ -20,6 +20,9 @@ pub struct RtRequest {
     pub priority: Option<u8>,
     /// Lock all current and future pages in RAM (`mlockall(MCL_CURRENT | MCL_FUTURE)`).
     pub mlock: bool,
+    /// Hold the CPU wake-up latency target (PM QoS, `/dev/cpu_dma_latency`) at this many µs
+    /// for the whole process: [`hold_cpu_dma_latency`]. `None`: leave it alone.
+    pub cpu_dma_latency_us: Option<u32>,
 }
 
 /// What is in force after [`apply`], read back from the kernel for the calling thread.
@@ -38,6 +41,10 @@ pub struct RtGranted {
     pub cpu: Option<Vec<usize>>,
     /// Whether `mlockall(MCL_CURRENT | MCL_FUTURE)` succeeded in this call.
     pub mlock: bool,
+    /// The CPU wake-up latency target this process holds, µs (`/dev/cpu_dma_latency`, see
+    /// [`hold_cpu_dma_latency`]); `null` when it holds none (not asked, or refused: then a
+    /// warning says why).
+    pub cpu_dma_latency_us: Option<u32>,
     /// The calling thread's timer slack, ns, read back with `prctl(PR_GET_TIMERSLACK)` after
     /// [`apply`] set it to 1 ns (-1 if it could not be read). The kernel lets a SCHED_OTHER
     /// thread's timers expire up to this late to batch wake-ups (50 µs by default); a
@@ -170,6 +177,15 @@ pub fn apply(req: &RtRequest) -> RtGranted {
         }
     }
 
+    let cpu_dma_latency_us = req.cpu_dma_latency_us.and_then(|us| match hold_cpu_dma_latency(us) {
+        Ok(held) => Some(held),
+        Err(Some(w)) => {
+            warnings.push(w);
+            None
+        }
+        Err(None) => None,
+    });
+
     // The smallest timer slack: without SCHED_FIFO the kernel would let every absolute sleep
     // end up to 50 µs late (measured: plant wake lateness p50 109 µs at SCHED_OTHER against
     // 61 µs at SCHED_FIFO, docs/results/extra/priority-*).
@@ -232,9 +248,66 @@ pub fn apply(req: &RtRequest) -> RtGranted {
         priority,
         cpu,
         mlock,
+        cpu_dma_latency_us,
         timer_slack_ns,
         warnings,
     }
+}
+
+/// The open `/dev/cpu_dma_latency` of this process and the target written to it (or the
+/// refusal, reported once).
+static DMA_LATENCY: std::sync::OnceLock<Result<(std::fs::File, u32), String>> =
+    std::sync::OnceLock::new();
+
+/// Holds the CPU wake-up latency target at `us` µs until the process exits: opens
+/// `/dev/cpu_dma_latency` and writes the target as a 32-bit integer (the PM QoS interface:
+/// the kernel keeps the request while the file stays open, and applies the smallest of all
+/// open requests; at 0 the CPUs stay out of the idle states whose exit takes longer, so a
+/// wake-up does not pay for leaving deep idle, and the caches survive the wait). Needs write
+/// access to the device (root, by default).
+///
+/// Returns the target held. Once per process: a later call returns the first call's target
+/// (`Ok`) or `Err(None)` after a refusal, whose reason the first call returned as
+/// `Err(Some(warning))`.
+pub fn hold_cpu_dma_latency(us: u32) -> Result<u32, Option<String>> {
+    let mut first = false;
+    let held = DMA_LATENCY.get_or_init(|| {
+        first = true;
+        use std::io::Write as _;
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/cpu_dma_latency")
+            .map_err(|e| {
+                format!(
+                    "cannot hold the CPU latency target at {us} µs: /dev/cpu_dma_latency: {} (run as root, or give --cpu-dma-latency-us off); idle CPUs may wake up later",
+                    errno_name(&e)
+                )
+            })?;
+        let v = i32::try_from(us).unwrap_or(i32::MAX);
+        f.write_all(&v.to_ne_bytes()).map_err(|e| {
+            format!(
+                "cannot hold the CPU latency target at {us} µs: writing /dev/cpu_dma_latency: {}",
+                errno_name(&e)
+            )
+        })?;
+        Ok((f, us))
+    });
+    match held {
+        Ok((_, us)) => Ok(*us),
+        Err(w) if first => Err(Some(w.clone())),
+        Err(_) => Err(None),
+    }
+}
+
+/// The system-wide CPU latency target now in force, µs (read from `/dev/cpu_dma_latency`:
+/// the smallest request of all processes, or the default 2 000 000 000 when none); `None`
+/// when the device cannot be read.
+pub fn cpu_dma_latency_in_force() -> Option<u32> {
+    use std::io::Read as _;
+    let mut f = std::fs::File::open("/dev/cpu_dma_latency").ok()?;
+    let mut b = [0u8; 4];
+    f.read_exact(&mut b).ok()?;
+    u32::try_from(i32::from_ne_bytes(b)).ok()
 }
 
 fn set_affinity(cpu: usize) -> Result<(), RtError> {

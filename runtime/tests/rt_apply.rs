@@ -14,6 +14,7 @@ fn request() -> RtRequest {
         cpu: Some(0),
         priority: Some(80),
         mlock: true,
+        cpu_dma_latency_us: None,
     }
 }
 
@@ -98,6 +99,7 @@ fn bad_requests_warn_instead_of_failing() {
         cpu: Some(100_000),
         priority: Some(0),
         mlock: false,
+        cpu_dma_latency_us: None,
     });
     assert!(
         g.warnings

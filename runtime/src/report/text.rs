@@ -50,7 +50,7 @@ pub fn text_report(r: &Report) -> String {
     ] {
         let _ = writeln!(
             s,
-            "{p:<10}: {} prio {} | cpu {} | mlock {} | timer slack {} ns | loop CPU {cpu:.3} %{}",
+            "{p:<10}: {} prio {} | cpu {} | mlock {} | timer slack {} ns | CPU latency target {} | loop CPU {cpu:.3} %{}",
             rt.policy,
             rt.priority,
             rt.cpu
@@ -58,6 +58,8 @@ pub fn text_report(r: &Report) -> String {
                 .map_or("null".to_string(), |c| format!("{c:?}").replace(' ', "")),
             rt.mlock,
             rt.timer_slack_ns,
+            rt.cpu_dma_latency_us
+                .map_or("not held".to_string(), |us| format!("{us} µs held")),
             if rt.warnings.is_empty() {
                 String::new()
             } else {

@@ -6,7 +6,8 @@
 //!   `end_time`): filled with 1 and empty values;
 //! - counters and process facts added during schema 1's life (supervision, sessions,
 //!   incarnations, timer slack, ...) are absent in the older files: filled with 0, `false`,
-//!   -1 (timer slack: "could not be read"), empty or `null`;
+//!   -1 (timer slack: "could not be read"), empty or `null` (the CPU latency target: none
+//!   was held before the option existed);
 //! - each process's rejections by reason were in `info.rejected`; they are in
 //!   `counters.rejected` now, and the controller's `info.sessions` and `info.stale_skipped`
 //!   (copies of its counters) are gone;
@@ -131,13 +132,9 @@ fn process_v1(v: &mut Value, who: &str, notes: &mut Vec<String>) -> Result<()> {
         fill(o, k, json!(""), who, notes);
     }
     fill(o, "cmdline", json!([]), who, notes);
-    fill(
-        obj(v, "rt")?,
-        "timer_slack_ns",
-        json!(-1),
-        &format!("{who}.rt"),
-        notes,
-    );
+    let rt = obj(v, "rt")?;
+    fill(rt, "timer_slack_ns", json!(-1), &format!("{who}.rt"), notes);
+    fill(rt, "cpu_dma_latency_us", Value::Null, &format!("{who}.rt"), notes);
     // rejections by reason: from info to counters
     let rejected = obj(v, "info")?.remove("rejected");
     let counters = obj(v, "counters")?;
@@ -170,13 +167,9 @@ fn plant_v1(mut v: Value, notes: &mut Vec<String>) -> Result<PlantReport> {
     fill(info, "controller_died", json!(false), "plant.info", notes);
     fill(info, "incarnation", json!(""), "plant.info", notes);
     if let Some(Value::Object(probe)) = info.get_mut("probe_rt") {
-        fill(
-            probe,
-            "timer_slack_ns",
-            json!(-1),
-            "plant.info.probe_rt",
-            notes,
-        );
+        let at = "plant.info.probe_rt";
+        fill(probe, "timer_slack_ns", json!(-1), at, notes);
+        fill(probe, "cpu_dma_latency_us", Value::Null, at, notes);
     }
     match info.get_mut("supervisor") {
         Some(Value::Object(sup)) => {
