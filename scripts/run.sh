@@ -19,6 +19,13 @@
 # included. Every flag is
 # checked first by the process that takes it (--check): a bad value stops here with one line
 # naming it and exit status 2, before any shared memory is touched.
+# Both processes hold the CPU latency target at 0 µs (/dev/cpu_dma_latency, as cyclictest does)
+# unless --cpu-dma-latency-us N|off says otherwise.
+# --cyclictest [--cyclictest-loops N]: cyclictest (Debian rt-tests) on the plant's CPU at the
+# same period and priority, N loops (default: the run's cycles, at most 1000) immediately
+# before and after the loop (DIR/cyclictest-before.json, -after.json), then
+# `pendulum-analyze floor DIR`: the plant's wake lateness and the probe beside cyclictest's
+# p50/p99/max, with the ratios (DIR/floor.md, DIR/floor.json).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
@@ -30,7 +37,8 @@ plant_args=() ctrl_args=()
 # flags of plant-proc only (value-taking), its boolean flags, and booleans of the controller
 plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s --controller-loss-ms --on-loss --ramp-ms --torque-limit "
 plant_bool_flags=" --no-probe "
-both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s "
+both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s --cpu-dma-latency-us "
+cyclictest=0 ct_loops=""
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "
 
@@ -50,6 +58,8 @@ while [ $# -gt 0 ]; do
     --out) need "$@"; out=$2; shift 2 ;;
     --domain) need "$@"; domain=$2; shift 2 ;;
     --priority) need "$@"; priority=$2; shift 2 ;;
+    --cyclictest) cyclictest=1; shift ;;
+    --cyclictest-loops) need "$@"; ct_loops=$2; cyclictest=1; shift 2 ;;
     --*=*) flag=${1%%=*}; val=${1#*=}; set -- "$flag" "$val" "${@:2}" ;;
     --*)
       flag=$1
@@ -70,8 +80,18 @@ if [ -z "$cycles" ]; then
   cycles=$(awk -v p="$period" 'BEGIN { if (p + 0 <= 0) { print 100; exit } c = int(10000 / p + 0.5); print (c < 10 ? 10 : c) }')
 fi
 
+if [ "$cyclictest" = 1 ]; then
+  command -v cyclictest >/dev/null 2>&1 || { echo "run.sh: error: --cyclictest: cyclictest is not installed (Debian: apt-get install rt-tests)" >&2; exit 2; }
+  [ -n "$ct_loops" ] || ct_loops=$(( cycles > 1000 || cycles == 0 ? 1000 : cycles ))
+  [[ "$ct_loops" =~ ^[0-9]+$ ]] && [ "$ct_loops" -gt 0 ] || { echo "run.sh: error: --cyclictest-loops $ct_loops: must be a whole number > 0" >&2; exit 2; }
+fi
+
 echo "run.sh: building (release) ..." >&2
-cargo build --release -q -p plant-proc -p controller-proc
+if [ "$cyclictest" = 1 ]; then
+  cargo build --release -q -p plant-proc -p controller-proc -p analysis
+else
+  cargo build --release -q -p plant-proc -p controller-proc
+fi
 bin="${CARGO_TARGET_DIR:-$here/target}/release"
 
 if [ -z "$law" ]; then
@@ -108,7 +128,25 @@ plant_cmd=("$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$pl
 "${ctrl_cmd[@]}" --check || exit 2
 "${plant_cmd[@]}" --check || exit 2
 
+# cyclictest on the plant's CPU at the run's period and priority; $1 = before|after
+run_cyclictest() {
+  local when=$1 interval_us hist_us laptop=()
+  interval_us=$(awk -v p="$period" 'BEGIN { printf "%d", p * 1000 }')
+  hist_us=$(( interval_us < 100000 ? 100000 : interval_us ))
+  # the same latency target as the processes: cyclictest holds 0 unless --laptop
+  for ((i = 0; i < ${#plant_args[@]}; i++)); do
+    [ "${plant_args[$i]}" = --cpu-dma-latency-us ] && [ "${plant_args[$((i + 1))]:-}" = off ] && laptop=(--laptop)
+  done
+  echo "run.sh: cyclictest $when the loop: -m -p $priority -a $plant_cpu -i $interval_us -l $ct_loops ..." >&2
+  if ! cyclictest -m -p "$priority" -a "$plant_cpu" -t1 -i "$interval_us" -l "$ct_loops" -q -h "$hist_us" \
+      ${laptop[@]+"${laptop[@]}"} --json="$out/cyclictest-$when.json" >"$out/cyclictest-$when.txt" 2>&1; then
+    echo "run.sh: warning: cyclictest $when the loop failed (see $out/cyclictest-$when.txt)" >&2
+  fi
+}
+
 interrupted=0
+mkdir -p "$out"
+[ "$cyclictest" = 0 ] || run_cyclictest before
 clean_domain() { "$bin/controller-proc" clean --domain "$domain" >/dev/null 2>&1 || true; }
 trap clean_domain EXIT
 # from here on a signal only asks both processes to stop: run.sh itself waits for their
@@ -157,6 +195,10 @@ trap - INT TERM
 
 if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then
   "$bin/controller-proc" report --out "$out"
+fi
+if [ "$cyclictest" = 1 ] && [ "$interrupted" -eq 0 ] && [ -f "$out/report.json" ]; then
+  run_cyclictest after
+  "$bin/pendulum-analyze" floor "$out" || echo "run.sh: warning: pendulum-analyze floor failed" >&2
 fi
 echo "results: $out"
 if [ "$interrupted" -eq 1 ]; then

@@ -32,6 +32,31 @@ pub enum Command {
     Scaling(ScalingCmd),
     /// Print the laws (`common::LawKind::ALL`), one name per line.
     Laws(LawsCmd),
+    /// The machine's floor of one run: cyclictest before and after the loop beside the plant's
+    /// wake lateness and the probe, with the ratios (floor.md, floor.json in RUN_DIR).
+    Floor(FloorCmd),
+}
+
+/// Flags of `floor`.
+#[derive(Debug, Args)]
+pub struct FloorCmd {
+    /// A run directory of `scripts/run.sh --cyclictest` (report.json, cyclictest-before.json,
+    /// cyclictest-after.json).
+    #[arg(value_name = "RUN_DIR")]
+    pub dir: PathBuf,
+}
+
+impl FloorCmd {
+    /// Writes RUN_DIR/floor.md and RUN_DIR/floor.json and prints the table.
+    pub fn run(self) -> Result<()> {
+        let f = crate::floor::floor(&self.dir)?;
+        let md = f.markdown();
+        std::fs::write(self.dir.join("floor.md"), &md)
+            .with_context(|| format!("writing {}/floor.md", self.dir.display()))?;
+        runtime::report::write_json(&self.dir.join("floor.json"), &f.json())?;
+        print!("{md}");
+        Ok(())
+    }
 }
 
 impl Command {
@@ -41,6 +66,7 @@ impl Command {
             Command::Compare(c) => c.run(),
             Command::Scaling(c) => c.run(),
             Command::Laws(c) => c.run(),
+            Command::Floor(c) => c.run(),
         }
     }
 }

@@ -48,6 +48,7 @@ pub mod cli;
 pub mod comparison;
 pub mod cyclictest;
 pub mod figures;
+pub mod floor;
 pub mod hlog;
 pub mod json;
 pub mod markdown;
