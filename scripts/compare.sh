@@ -8,8 +8,9 @@
 # Runs scripts/run.sh (plant on CPU 0, controller on CPU 1, SCHED_FIFO) once per law (every
 # law `pendulum-analyze laws` prints; --laws picks some) on the same model, scenario and period, into
 # DIR/runs/<law>/; then ppid and gpc once more on the paper's other scenario(s) (ramp/step, for
-# Fig. 2 and Fig. 3; --figure-cycles, default enough for 10 s) into DIR/figure-runs/; then, if
-# cyclictest (Debian rt-tests) is installed, cyclictest at the same interval; then
+# Fig. 2 and Fig. 3; --figure-cycles, default enough for 10 s) into DIR/figure-runs/ (each run,
+# if cyclictest (Debian rt-tests) is installed and --no-cyclictest is not given, with
+# cyclictest on the plant's CPU before and after its loop: run.sh --cyclictest); then
 # `pendulum-analyze compare`, which writes DIR/compare.json, DIR/compare.md and the plots
 # (compute_percentiles, fig2_ramp, fig3_step; .svg and .png).
 # Defaults: --cycles 60 --period-ms 100 --model inverted --scenario step --theta0 0
@@ -91,6 +92,16 @@ source_id() {
   fi
 }
 src0=$(source_id)
+
+# the outside anchor: cyclictest before and after each law's loop (run.sh --cyclictest)
+ct_flag=()
+if [ "$cyclictest" = 1 ]; then
+  if command -v cyclictest >/dev/null 2>&1; then
+    ct_flag=(--cyclictest)
+  else
+    echo "compare.sh: note: cyclictest (Debian rt-tests) is not installed: no outside anchor beside the probe" >&2
+  fi
+fi
 echo "$src0" >"$out/logs/source.txt"
 
 # one run of scripts/run.sh; $1 = progress label, $2 = run directory, rest = flags
@@ -106,6 +117,7 @@ one_run() {
   echo "compare.sh: $label ..." >&2
   local t0=$SECONDS
   if ! scripts/run.sh --model "$model" --period-ms "$period" --theta0 "$theta0" --out "$dir" "$@" \
+      ${ct_flag[@]+"${ct_flag[@]}"} \
       ${extra[@]+"${extra[@]}"} >"$log" 2>&1; then
     echo "compare.sh: error: the run failed; last lines of $log:" >&2
     tail -n 15 "$log" >&2
@@ -133,21 +145,10 @@ for s in $fig_scenarios; do
   done
 done
 
-ct_args=()
-if [ "$cyclictest" = 1 ] && command -v cyclictest >/dev/null 2>&1; then
-  interval_us=$(awk -v p="$period" 'BEGIN { printf "%d", p * 1000 }')
-  echo "compare.sh: cyclictest -m -S -p80 -i$interval_us -l$cycles (the machine's floor, for comparison) ..." >&2
-  if cyclictest -m -S -p80 -i"$interval_us" -l"$cycles" -q >"$out/cyclictest.txt" 2>"$out/logs/cyclictest.log"; then
-    ct_args=(--cyclictest "$out/cyclictest.txt")
-  else
-    echo "compare.sh: warning: cyclictest failed (see $out/logs/cyclictest.log); using the project's probe only" >&2
-  fi
-fi
-
 echo "compare.sh: comparing ..." >&2
 run_dirs=()
 for law in $laws; do run_dirs+=("$out/runs/$law"); done
 "$bin/pendulum-analyze" compare --out "$out" "${run_dirs[@]}" ${fig_args[@]+"${fig_args[@]}"} \
-  ${ct_args[@]+"${ct_args[@]}"} >"$out/logs/compare.log"
+  >"$out/logs/compare.log"
 echo "compare.sh: results in $out (compare.md, compare.json, compute_percentiles.svg, fig2_ramp.svg, fig3_step.svg)" >&2
 cat "$out/compare.md"

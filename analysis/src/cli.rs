@@ -35,6 +35,33 @@ pub enum Command {
     /// The machine's floor of one run: cyclictest before and after the loop beside the plant's
     /// wake lateness and the probe, with the ratios (floor.md, floor.json in RUN_DIR).
     Floor(FloorCmd),
+    /// The table and plot of scripts/scale_pairs.sh: per K pairs, misses, lost, wake and
+    /// round-trip p99, CPU share (pairs.md, pairs.json, pairs.svg/.png in DIR).
+    Pairs(PairsCmd),
+}
+
+/// Flags of `pairs`.
+#[derive(Debug, Args)]
+pub struct PairsCmd {
+    /// The output directory of scripts/scale_pairs.sh (k<K>/p<i>/ run directories).
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
+}
+
+impl PairsCmd {
+    /// Writes DIR/pairs.md, pairs.json and the plot, and prints the table.
+    pub fn run(self) -> Result<()> {
+        let levels = crate::pairs::levels(&self.dir)?;
+        let md = crate::pairs::markdown(&levels, &self.dir);
+        std::fs::write(self.dir.join("pairs.md"), &md)
+            .with_context(|| format!("writing {}/pairs.md", self.dir.display()))?;
+        runtime::report::write_json(&self.dir.join("pairs.json"), &levels)?;
+        if let Err(e) = crate::pairs::plot(&levels, &self.dir.join("pairs")) {
+            eprintln!("{}: warning: no plot: {e:#}", crate::PROGRAM);
+        }
+        print!("{md}");
+        Ok(())
+    }
 }
 
 /// Flags of `floor`.
@@ -67,6 +94,7 @@ impl Command {
             Command::Scaling(c) => c.run(),
             Command::Laws(c) => c.run(),
             Command::Floor(c) => c.run(),
+            Command::Pairs(c) => c.run(),
         }
     }
 }

@@ -261,12 +261,17 @@ mod tests {
     #[test]
     fn percentiles_of_added_histograms_count_overflows() {
         let mut b = Buckets::default();
-        b.add(&thread(&[(20, 50), (30, 45), (90, 4)], 100, 5000)).unwrap();
+        b.add(&thread(&[(20, 50), (30, 45), (90, 4)], 100, 5000))
+            .unwrap();
         // one overflow: 100 cycles, 99 in the histogram
         assert_eq!(b.percentile_us(0.5), Some(20));
         assert_eq!(b.percentile_us(0.95), Some(30));
         assert_eq!(b.percentile_us(0.99), Some(90));
-        assert_eq!(b.percentile_us(1.0), None, "the overflow is above the range");
+        assert_eq!(
+            b.percentile_us(1.0),
+            None,
+            "the overflow is above the range"
+        );
         b.add(&thread(&[(10, 100)], 100, 10)).unwrap();
         assert_eq!(b.total, 200);
         assert_eq!(b.percentile_us(0.5), Some(10));
@@ -283,7 +288,10 @@ mod tests {
         std::fs::write(&p, text).unwrap();
         let mut b = Buckets::default();
         let cmd = read_json(&p, &mut b).unwrap();
-        assert!(cmd.contains("cyclictest -m") && cmd.contains("2.40"), "{cmd}");
+        assert!(
+            cmd.contains("cyclictest -m") && cmd.contains("2.40"),
+            "{cmd}"
+        );
         assert_eq!((b.total, b.percentile_us(0.5)), (4, Some(20)));
         let _ = std::fs::remove_file(p);
     }

@@ -52,6 +52,7 @@ pub mod floor;
 pub mod hlog;
 pub mod json;
 pub mod markdown;
+pub mod pairs;
 pub mod palette;
 pub mod plot;
 pub mod plot_compare;

@@ -192,6 +192,7 @@ impl Comparison {
                 opt(r.state_latency, |v| v.p99),
             );
         }
+        self.cyclictest_table(s);
         if let (Some(w), Some((p, _))) = (self.wake_all, &self.probe_all) {
             let _ = writeln!(
                 s,
@@ -204,5 +205,66 @@ impl Comparison {
                 human_ns(p.max as f64),
             );
         }
+    }
+
+    /// Per run with `--cyclictest` (compare.sh does it where rt-tests is installed): the
+    /// outside anchor, cyclictest before and after the loop on the plant's CPU, beside the
+    /// plant and the probe, with the ratios ([`crate::floor`]).
+    fn cyclictest_table(&self, s: &mut String) {
+        let floors: Vec<_> = self
+            .rows
+            .iter()
+            .filter(|r| r.run.dir().join("cyclictest-before.json").exists())
+            .map(|r| (r.run.law(), crate::floor::floor(r.run.dir())))
+            .collect();
+        if floors.is_empty() {
+            return;
+        }
+        let _ = writeln!(
+            s,
+            "\nThe outside anchor, per run: cyclictest (rt-tests) on the plant's CPU at the same \
+             period and priority, immediately before and after the loop (1 µs buckets); ratio = \
+             ours / cyclictest's (goal ≤ 1.2).\n"
+        );
+        let _ = writeln!(
+            s,
+            "| law | cyclictest p50 | p99 | max | plant p50 (ratio) | plant p99 (ratio) | probe p50 (ratio) | probe p99 (ratio) |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        let us = |v: Option<f64>| v.map_or("above range".into(), |x| format!("{x:.1} µs"));
+        for (law, f) in floors {
+            let Ok(f) = f else {
+                let _ = writeln!(
+                    s,
+                    "| `{law}` | unreadable: {:#} | | | | | | |",
+                    f.unwrap_err()
+                );
+                continue;
+            };
+            let ct = &f.rows[0];
+            let cell = |i: usize, p50: bool, key: &str| {
+                f.rows.get(i).map_or("–".to_string(), |r| {
+                    let v = if p50 { r.p50_us } else { r.p99_us };
+                    let q = f.ratios.get(key).copied().flatten();
+                    format!(
+                        "{} ({})",
+                        us(v),
+                        q.map_or("n/a".into(), |q| format!("{q:.2}"))
+                    )
+                })
+            };
+            let _ = writeln!(
+                s,
+                "| `{law}` | {} | {} | {} | {} | {} | {} | {} |",
+                us(ct.p50_us),
+                us(ct.p99_us),
+                us(ct.max_us),
+                cell(1, true, "plant_p50"),
+                cell(1, false, "plant_p99"),
+                cell(2, true, "probe_p50"),
+                cell(2, false, "probe_p99"),
+            );
+        }
+        let _ = writeln!(s);
     }
 }

@@ -177,14 +177,16 @@ pub fn apply(req: &RtRequest) -> RtGranted {
         }
     }
 
-    let cpu_dma_latency_us = req.cpu_dma_latency_us.and_then(|us| match hold_cpu_dma_latency(us) {
-        Ok(held) => Some(held),
-        Err(Some(w)) => {
-            warnings.push(w);
-            None
-        }
-        Err(None) => None,
-    });
+    let cpu_dma_latency_us = req
+        .cpu_dma_latency_us
+        .and_then(|us| match hold_cpu_dma_latency(us) {
+            Ok(held) => Some(held),
+            Err(Some(w)) => {
+                warnings.push(w);
+                None
+            }
+            Err(None) => None,
+        });
 
     // The smallest timer slack: without SCHED_FIFO the kernel would let every absolute sleep
     // end up to 50 µs late (measured: plant wake lateness p50 109 µs at SCHED_OTHER against

@@ -134,7 +134,13 @@ fn process_v1(v: &mut Value, who: &str, notes: &mut Vec<String>) -> Result<()> {
     fill(o, "cmdline", json!([]), who, notes);
     let rt = obj(v, "rt")?;
     fill(rt, "timer_slack_ns", json!(-1), &format!("{who}.rt"), notes);
-    fill(rt, "cpu_dma_latency_us", Value::Null, &format!("{who}.rt"), notes);
+    fill(
+        rt,
+        "cpu_dma_latency_us",
+        Value::Null,
+        &format!("{who}.rt"),
+        notes,
+    );
     // rejections by reason: from info to counters
     let rejected = obj(v, "info")?.remove("rejected");
     let counters = obj(v, "counters")?;
