@@ -176,3 +176,88 @@ fn run_sh_refuses_a_bad_out_with_one_line_and_status_2() {
     }
     let _ = std::fs::remove_file(file);
 }
+
+#[test]
+fn run_sh_with_cyclictest_puts_the_plant_and_the_probe_beside_cyclictest_of_the_same_minutes() {
+    // .ci/run installs rt-tests; a machine without cyclictest fails here on purpose
+    let (domain, out) = scratch("runsh-ct");
+    let o = run_sh(&[
+        "--cycles",
+        "60",
+        "--period-ms",
+        "10",
+        "--cyclictest",
+        "--out",
+        out.to_str().unwrap(),
+        "--domain",
+        &domain,
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "run.sh failed\n{stdout}\n{stderr}");
+    for f in [
+        "cyclictest-before.json",
+        "cyclictest-after.json",
+        "floor.md",
+        "floor.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing\n{stderr}");
+    }
+    let f = read_json(&out.join("floor.json"));
+    let rows = f["floor"]["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), 3, "{f}");
+    // cyclictest ran 60 loops before and 60 after, at the run's period on the plant's CPU
+    assert_eq!(rows[0]["count"], 120, "{f}");
+    let cmd = f["floor"]["cyclictest_cmdlines"][0].as_str().unwrap();
+    assert!(cmd.contains("-a 0") && cmd.contains("-i 10000"), "{cmd}");
+    assert_eq!(rows[1]["count"], 60);
+    for k in ["plant_p50", "plant_p99", "probe_p50", "probe_p99"] {
+        let v = f["floor"]["ratios"][k].as_f64().unwrap_or(0.0);
+        assert!(v > 0.0, "{k}: {f}");
+    }
+    assert!(stdout.contains("Ratios to cyclictest"), "{stdout}");
+    // the latency target was held by both processes
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(r["rt"]["plant"]["cpu_dma_latency_us"], 0, "{}", r["rt"]);
+    assert_eq!(r["rt"]["controller"]["cpu_dma_latency_us"], 0);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn scale_pairs_runs_k_pairs_at_once_and_tabulates_each_k() {
+    let _ = binaries();
+    let out = std::env::temp_dir().join(format!("pendulum-rt-pairs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(workspace_root().join("scripts/scale_pairs.sh"))
+        .args([
+            "--ks",
+            "1 2",
+            "--cycles",
+            "50",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .expect("running scripts/scale_pairs.sh");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success(),
+        "scale_pairs.sh failed\n{stdout}\n{stderr}"
+    );
+    let levels = read_json(&out.join("pairs.json"));
+    let levels = levels.as_array().expect("levels");
+    assert_eq!(levels.len(), 2, "{levels:?}");
+    for (l, k) in levels.iter().zip([1u64, 2]) {
+        assert_eq!(l["k"], k);
+        assert_eq!(l["reported"], k, "every pair reported: {l}");
+        assert_eq!(l["cycles"], 50 * k, "{l}");
+        assert!(l["wake_p99_us"].as_f64().unwrap() > 0.0);
+    }
+    assert!(stdout.contains("First K with a deadline miss"), "{stdout}");
+    for k in ["k1/p0", "k2/p0", "k2/p1"] {
+        let d = out.join(k).join("report.json");
+        assert!(d.exists(), "{}", d.display());
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
