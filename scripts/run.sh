@@ -139,7 +139,8 @@ run_cyclictest() {
   done
   echo "run.sh: cyclictest $when the loop: -m -p $priority -a $plant_cpu -i $interval_us -l $ct_loops ..." >&2
   if ! cyclictest -m -p "$priority" -a "$plant_cpu" -t1 -i "$interval_us" -l "$ct_loops" -q -h "$hist_us" \
-      ${laptop[@]+"${laptop[@]}"} --json="$out/cyclictest-$when.json" >"$out/cyclictest-$when.txt" 2>&1; then
+      ${laptop[@]+"${laptop[@]}"} --json="$out/cyclictest-$when.json" 2>&1 |
+      grep -v '^[0-9]' >"$out/cyclictest-$when.txt"; then
     echo "run.sh: warning: cyclictest $when the loop failed (see $out/cyclictest-$when.txt)" >&2
   fi
 }

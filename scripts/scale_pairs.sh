@@ -9,8 +9,8 @@
 # other), SCHED_FIFO 80, all holding the CPU latency target at 0; waits for all, merges each
 # pair's report, then `pendulum-analyze pairs DIR` writes DIR/pairs.md, DIR/pairs.json and
 # DIR/pairs.svg/.png: per K the deadline misses, lost samples, wake-up p99 and round-trip p99
-# over all pairs (the pairs' interval logs added), the CPU share of all loop threads, and the
-# first K with a deadline miss. Defaults: --ks "1 2 4 8 16 32" --period-ms 10 --cycles 1000
+# over all pairs (the pairs' interval logs added), the loop threads' CPU share, and the first
+# K with a deadline miss (and the first whose misses exceed 0.1 % of its cycles). Defaults: --ks "1 2 4 8 16 32" --period-ms 10 --cycles 1000
 # (10 s per K) --law ppid --out runs/pairs-<UTC time>.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"

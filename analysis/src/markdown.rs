@@ -192,7 +192,6 @@ impl Comparison {
                 opt(r.state_latency, |v| v.p99),
             );
         }
-        self.cyclictest_table(s);
         if let (Some(w), Some((p, _))) = (self.wake_all, &self.probe_all) {
             let _ = writeln!(
                 s,
@@ -205,6 +204,7 @@ impl Comparison {
                 human_ns(p.max as f64),
             );
         }
+        self.cyclictest_table(s);
     }
 
     /// Per run with `--cyclictest` (compare.sh does it where rt-tests is installed): the
@@ -265,6 +265,36 @@ impl Comparison {
                 cell(2, false, "probe_p99"),
             );
         }
+        // all runs: cyclictest's histograms added, beside the plant and the probe over all runs
+        let mut pooled = crate::floor::Buckets::default();
+        for r in &self.rows {
+            for when in ["before", "after"] {
+                let p = r.run.dir().join(format!("cyclictest-{when}.json"));
+                if p.exists() && crate::floor::read_json(&p, &mut pooled).is_err() {
+                    return;
+                }
+            }
+        }
+        let ct50 = pooled.percentile_us(0.5).map(|v| v as f64);
+        let ct99 = pooled.percentile_us(0.99).map(|v| v as f64);
+        let with = |v: Option<u64>, c: Option<f64>| match (v, c) {
+            (Some(v), Some(c)) if c > 0.0 => {
+                format!("{} ({:.2})", us(Some(v as f64 / 1e3)), v as f64 / 1e3 / c)
+            }
+            (v, _) => us(v.map(|v| v as f64 / 1e3)),
+        };
+        let probe = self.probe_all.as_ref().map(|(p, _)| *p);
+        let _ = writeln!(
+            s,
+            "| all runs | {} | {} | {} µs | {} | {} | {} | {} |",
+            us(ct50),
+            us(ct99),
+            pooled.max_us,
+            with(self.wake_all.map(|w| w.p50), ct50),
+            with(self.wake_all.map(|w| w.p99), ct99),
+            with(probe.map(|p| p.p50), ct50),
+            with(probe.map(|p| p.p99), ct99),
+        );
         let _ = writeln!(s);
     }
 }

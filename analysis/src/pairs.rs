@@ -8,11 +8,14 @@
 //! - *wake p99* and *round trip p99*: the 99th percentile of the plant's wake lateness and of
 //!   the round trip (CLOCK_MONOTONIC, µs) over every cycle of every pair: the pairs' `.hlog`
 //!   interval logs added into one distribution (exact to 3 significant digits);
-//! - *CPU share*: the CPU time of all loop threads (CLOCK_THREAD_CPUTIME_ID) over the loop's
+//! - *loop CPU*: each process's loop CPU time (CLOCK_THREAD_CPUTIME_ID) over its own loop
 //!   wall time, summed over the 2K processes and divided by the machine's CPUs, %;
+//!   (the kernel's tick-sampled `/proc/stat` is not used: at HZ 250 it misses most of these
+//!   short bursts, measured 1.9 % busy for one pair whose threads' own clocks said 6.4 %);
 //! - *fell*: pairs whose pendulum left the reference by more than 1 rad at some cycle (max |e|
 //!   of the plant's trace; the step itself is 0.5 rad), whose timing is not a result;
-//! - the first K with a deadline miss.
+//! - the first K with a deadline miss, and the first K whose misses exceed 0.1 % of its cycles
+//!   (on a shared VM a single hypervisor pause can miss a deadline at any K).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -43,36 +46,32 @@ pub struct Level {
     pub round_trip_p99_us: f64,
     /// Round trip p50 over all pairs, µs.
     pub round_trip_p50_us: f64,
-    /// CPU share of all loop threads, % of the machine.
-    pub cpu_share_percent: f64,
+    /// The loop threads' CPU shares (each: loop CPU time / its own loop wall time) summed
+    /// over the 2K processes and divided by the CPUs, %; an upper bound of the loops' share
+    /// of the machine when their loops do not overlap exactly.
+    pub loop_cpu_percent: f64,
+
     /// Pairs whose pendulum fell (max |e| > 1 rad).
     pub fell: usize,
 }
 
-fn pair_dirs(kdir: &Path) -> Result<Vec<PathBuf>> {
-    let mut v: Vec<(usize, PathBuf)> = std::fs::read_dir(kdir)
-        .with_context(|| format!("reading {}", kdir.display()))?
-        .flatten()
-        .filter_map(|e| {
-            let n = e.file_name().to_string_lossy().into_owned();
-            n.strip_prefix('p')?.parse().ok().map(|i| (i, e.path()))
-        })
-        .collect();
-    v.sort();
-    Ok(v.into_iter().map(|(_, p)| p).collect())
-}
-
-/// Reads every K of `dir`.
-pub fn levels(dir: &Path) -> Result<Vec<Level>> {
-    let mut ks: Vec<(usize, PathBuf)> = std::fs::read_dir(dir)
+/// The subdirectories `<prefix><n>` of `dir`, by n.
+fn numbered(dir: &Path, prefix: char) -> Result<Vec<(usize, PathBuf)>> {
+    let mut v: Vec<(usize, PathBuf)> = std::fs::read_dir(dir)
         .with_context(|| format!("reading {}", dir.display()))?
         .flatten()
         .filter_map(|e| {
             let n = e.file_name().to_string_lossy().into_owned();
-            n.strip_prefix('k')?.parse().ok().map(|k| (k, e.path()))
+            n.strip_prefix(prefix)?.parse().ok().map(|i| (i, e.path()))
         })
         .collect();
-    ks.sort();
+    v.sort();
+    Ok(v)
+}
+
+/// Reads every K of `dir`.
+pub fn levels(dir: &Path) -> Result<Vec<Level>> {
+    let ks = numbered(dir, 'k')?;
     if ks.is_empty() {
         bail!(
             "{}: no k<K>/ directories (written by scripts/scale_pairs.sh)",
@@ -86,7 +85,7 @@ pub fn levels(dir: &Path) -> Result<Vec<Level>> {
         let (mut misses, mut lost, mut cycles, mut cpu, mut fell, mut reported) =
             (0, 0, 0, 0.0, 0, 0);
         let mut cpus = 2usize;
-        for d in pair_dirs(&kdir)? {
+        for (_, d) in numbered(&kdir, 'p')? {
             if !d.join("report.json").exists() {
                 continue;
             }
@@ -119,7 +118,7 @@ pub fn levels(dir: &Path) -> Result<Vec<Level>> {
             wake_p99_us: us(&wake, 0.99),
             round_trip_p99_us: us(&rt, 0.99),
             round_trip_p50_us: us(&rt, 0.50),
-            cpu_share_percent: cpu / cpus as f64,
+            loop_cpu_percent: cpu / cpus as f64,
             fell,
         });
     }
@@ -131,7 +130,7 @@ pub fn markdown(levels: &[Level], dir: &Path) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| K pairs | reported | cycles | deadline misses | lost | fell | wake p99 | round trip p50 | round trip p99 | CPU share |"
+        "| K pairs | reported | cycles | deadline misses | lost | fell | wake p99 | round trip p50 | round trip p99 | loop CPU |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for l in levels {
@@ -147,7 +146,7 @@ pub fn markdown(levels: &[Level], dir: &Path) -> String {
             l.wake_p99_us,
             l.round_trip_p50_us,
             l.round_trip_p99_us,
-            l.cpu_share_percent
+            l.loop_cpu_percent,
         );
     }
     let first = levels.iter().find(|l| l.misses > 0);
@@ -155,6 +154,14 @@ pub fn markdown(levels: &[Level], dir: &Path) -> String {
         s,
         "\nFirst K with a deadline miss: {}.",
         first.map_or("none of these".to_string(), |l| l.k.to_string())
+    );
+    let many = levels
+        .iter()
+        .find(|l| l.cycles > 0 && l.misses as f64 > 0.001 * l.cycles as f64);
+    let _ = writeln!(
+        s,
+        "First K whose misses exceed 0.1 % of its cycles: {}.",
+        many.map_or("none of these".to_string(), |l| l.k.to_string())
     );
     let _ = writeln!(
         s,
