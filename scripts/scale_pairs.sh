@@ -2,7 +2,7 @@
 # pendulum-rt: how the cost of the loop grows with the number of loops on the machine.
 #
 #   scripts/scale_pairs.sh [--ks "1 2 4 8 16 32"] [--period-ms 10] [--cycles 1000]
-#                          [--law ppid] [--out DIR] [-- FLAGS for both processes]
+#                          [--law ppid] [--out DIR] [--into FILE] [-- FLAGS for both processes]
 #
 # For each K, runs K independent plant/controller pairs at once, each in its own iceoryx2
 # domain, pinned round-robin to the two CPUs (pair i: plant on CPU i mod 2, controller on the
@@ -11,12 +11,13 @@
 # DIR/pairs.svg/.png: per K the deadline misses, lost samples, wake-up p99 and round-trip p99
 # over all pairs (the pairs' interval logs added), the loop threads' CPU share, and the first
 # K with a deadline miss (and the first whose misses exceed 0.1 % of its cycles). Defaults: --ks "1 2 4 8 16 32" --period-ms 10 --cycles 1000
-# (10 s per K) --law ppid --out runs/pairs-<UTC time>.
+# (10 s per K) --law ppid --out runs/pairs-<UTC time>. --into docs/SCALING.md also puts the table
+# there (the section is replaced on the next --into, kept by scripts/scaling.sh).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
 
-ks="1 2 4 8 16 32" period=10 cycles=1000 law=ppid out="" extra=()
+ks="1 2 4 8 16 32" period=10 cycles=1000 law=ppid out="" extra=() into=()
 usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "scale_pairs.sh: error: $*" >&2; exit 2; }
 need() { [ $# -ge 2 ] || die "$1 needs a value"; }
@@ -28,6 +29,7 @@ while [ $# -gt 0 ]; do
     --cycles) need "$@"; cycles=$2; shift 2 ;;
     --law) need "$@"; law=$2; shift 2 ;;
     --out) need "$@"; out=$2; shift 2 ;;
+    --into) need "$@"; into=(--into "$2"); shift 2 ;;
     --) shift; extra=("$@"); break ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
@@ -80,4 +82,4 @@ for k in $ks; do
   [ "$failed" = 0 ] || echo "scale_pairs.sh: warning: K = $k: $failed process(es) exited non-zero (see $out/k$k/p*/*.log)" >&2
 done
 
-"$bin/pendulum-analyze" pairs "$out"
+"$bin/pendulum-analyze" pairs "$out" ${into[@]+"${into[@]}"}

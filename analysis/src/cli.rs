@@ -46,6 +46,10 @@ pub struct PairsCmd {
     /// The output directory of scripts/scale_pairs.sh (k<K>/p<i>/ run directories).
     #[arg(value_name = "DIR")]
     pub dir: PathBuf,
+    /// Also put the table, under a heading, into this Markdown file (e.g. docs/SCALING.md),
+    /// replacing the section an earlier `--into` wrote.
+    #[arg(long, value_name = "FILE")]
+    pub into: Option<PathBuf>,
 }
 
 impl PairsCmd {
@@ -58,6 +62,25 @@ impl PairsCmd {
         runtime::report::write_json(&self.dir.join("pairs.json"), &levels)?;
         if let Err(e) = crate::pairs::plot(&levels, &self.dir.join("pairs")) {
             eprintln!("{}: warning: no plot: {e:#}", crate::PROGRAM);
+        }
+        if let Some(file) = &self.into {
+            let old = std::fs::read_to_string(file).unwrap_or_default();
+            let base = file.parent().unwrap_or(Path::new("."));
+            let img = self
+                .dir
+                .strip_prefix(base)
+                .unwrap_or(&self.dir)
+                .join("pairs.svg");
+            let section = format!(
+                "## How the loop's cost grows with the number of loops\n\n\
+                 `scripts/scale_pairs.sh` runs K independent plant/controller pairs at once, each \
+                 in its own domain, pinned round-robin to the two CPUs, SCHED_FIFO 80, 10 ms \
+                 period, the CPU latency target held; p99 over every cycle of every pair.\n\n{md}\n\
+                 ![p99 against K]({})\n",
+                img.display()
+            );
+            std::fs::write(file, crate::pairs::with_section(&old, &section))
+                .with_context(|| format!("writing {}", file.display()))?;
         }
         print!("{md}");
         Ok(())

@@ -125,6 +125,36 @@ pub fn levels(dir: &Path) -> Result<Vec<Level>> {
     Ok(out)
 }
 
+/// Start and end markers of the section `pairs --into FILE` keeps in a Markdown file (the
+/// scaling report carries it over when it regenerates SCALING.md).
+pub const SECTION: (&str, &str) = ("<!-- pairs:begin -->", "<!-- pairs:end -->");
+
+/// `text` with the marked section replaced by `section` (appended when absent).
+pub fn with_section(text: &str, section: &str) -> String {
+    let block = format!("{}\n{}{}\n", SECTION.0, section, SECTION.1);
+    match (text.find(SECTION.0), text.find(SECTION.1)) {
+        (Some(a), Some(b)) if b > a => {
+            format!(
+                "{}{}{}",
+                &text[..a],
+                block,
+                text[b + SECTION.1.len()..].trim_start_matches('\n')
+            )
+        }
+        _ => format!(
+            "{}\n{block}",
+            text.trim_end_matches('\n').to_string() + "\n"
+        ),
+    }
+}
+
+/// The marked section of `text`, markers included, if any.
+pub fn section_of(text: &str) -> Option<&str> {
+    let a = text.find(SECTION.0)?;
+    let b = text.find(SECTION.1)?;
+    (b > a).then(|| &text[a..b + SECTION.1.len()])
+}
+
 /// pairs.md.
 pub fn markdown(levels: &[Level], dir: &Path) -> String {
     let mut s = String::new();
@@ -236,4 +266,26 @@ fn draw<DB: DrawingBackend>(
     }
     legend(&mut chart, SeriesLabelPosition::UpperLeft, 13)?;
     pe(root.present())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_marked_section_is_appended_once_then_replaced() {
+        let a = with_section("# Title\n\nbody\n", "one\n");
+        assert!(
+            a.starts_with("# Title\n\nbody\n") && a.contains("one"),
+            "{a}"
+        );
+        let b = with_section(&a, "two\n");
+        assert!(!b.contains("one") && b.contains("two"), "{b}");
+        assert_eq!(b.matches(SECTION.0).count(), 1);
+        assert_eq!(
+            section_of(&b).unwrap(),
+            format!("{}\ntwo\n{}", SECTION.0, SECTION.1)
+        );
+        assert!(section_of("# nothing").is_none());
+    }
 }

@@ -285,6 +285,12 @@ pub fn run(dir: &Path, meta_path: &Path, out: &Path, img: &Path, command: &str) 
              PNG: [`{rel}scaling.png`]({rel}scaling.png).\n"
         );
     }
+    // the section `pairs --into` keeps in the file survives the regeneration
+    if let Ok(old) = std::fs::read_to_string(out.join("SCALING.md"))
+        && let Some(sec) = crate::pairs::section_of(&old)
+    {
+        let _ = writeln!(s, "\n{sec}");
+    }
     std::fs::write(out.join("SCALING.md"), &s)
         .with_context(|| format!("writing {}/SCALING.md", out.display()))?;
     eprintln!(

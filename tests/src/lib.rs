@@ -186,3 +186,66 @@ pub fn assert_loop_thread_did_no_io(what: &str, a: &serde_json::Value) {
         assert_eq!(a[k].as_u64(), Some(0), "{what}: loop thread {k}: {a}");
     }
 }
+
+/// Runs `args` as root (directly, or through `sudo -n`); the error carries stderr.
+pub fn as_root(args: &[&str], cwd: &Path) -> Result<(), String> {
+    // SAFETY: geteuid has no preconditions.
+    let root = unsafe { geteuid() } == 0;
+    let mut c = if root {
+        Command::new(args[0])
+    } else {
+        let mut c = Command::new("sudo");
+        c.arg("-n").arg(args[0]);
+        c
+    };
+    let o = c
+        .args(&args[1..])
+        .current_dir(cwd)
+        .env("DEBIAN_FRONTEND", "noninteractive")
+        .output()
+        .map_err(|e| format!("{}: {e}", args[0]))?;
+    if o.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{}: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&o.stderr).trim()
+        ))
+    }
+}
+
+unsafe extern "C" {
+    fn geteuid() -> u32;
+}
+
+/// Makes sure `cmd` is on the PATH: else installs the Debian package `pkg` with apt-get (as
+/// root or through `sudo -n`), as the tests' documented set-up does, so that the README's test
+/// command needs nothing installed by hand. The error says what to install.
+pub fn ensure_installed(cmd: &str, pkg: &str) -> Result<(), String> {
+    let on_path = || {
+        Command::new("sh")
+            .args(["-c", &format!("command -v {cmd}")])
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if on_path() {
+        return Ok(());
+    }
+    let tmp = std::env::temp_dir();
+    as_root(&["apt-get", "update", "-qq"], &tmp)
+        .and_then(|()| {
+            as_root(
+                &["apt-get", "install", "-y", "-qq", "--no-install-recommends", pkg],
+                &tmp,
+            )
+        })
+        .map_err(|e| format!("{cmd} is not installed and installing {pkg} failed ({e}); install it by hand: apt-get install {pkg}"))?;
+    if on_path() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{pkg} installed, but {cmd} is still not on the PATH"
+        ))
+    }
+}

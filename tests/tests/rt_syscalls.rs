@@ -101,34 +101,6 @@ fn runs(strace: &Path) -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-/// Runs `args` as root (directly, or through `sudo -n`); the error carries stderr.
-fn as_root(args: &[&str], cwd: &Path) -> Result<(), String> {
-    // SAFETY: geteuid has no preconditions.
-    let root = unsafe { libc::geteuid() } == 0;
-    let mut c = if root {
-        Command::new(args[0])
-    } else {
-        let mut c = Command::new("sudo");
-        c.arg("-n").arg(args[0]);
-        c
-    };
-    let o = c
-        .args(&args[1..])
-        .current_dir(cwd)
-        .env("DEBIAN_FRONTEND", "noninteractive")
-        .output()
-        .map_err(|e| format!("{}: {e}", args[0]))?;
-    if o.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "{}: {}",
-            args.join(" "),
-            String::from_utf8_lossy(&o.stderr).trim()
-        ))
-    }
-}
-
 /// A working `strace`, so that the README's test command needs nothing installed by hand:
 /// the one on the PATH; else the Debian package, installed with apt-get (as root or through
 /// `sudo -n`); else, where the system copy cannot be used (e.g. hidden by a mount), the

@@ -179,7 +179,8 @@ fn run_sh_refuses_a_bad_out_with_one_line_and_status_2() {
 
 #[test]
 fn run_sh_with_cyclictest_puts_the_plant_and_the_probe_beside_cyclictest_of_the_same_minutes() {
-    // .ci/run installs rt-tests; a machine without cyclictest fails here on purpose
+    // cyclictest (Debian rt-tests): installed here if missing, as .ci/run does
+    integration_tests::ensure_installed("cyclictest", "rt-tests").unwrap_or_else(|e| panic!("{e}"));
     let (domain, out) = scratch("runsh-ct");
     let o = run_sh(&[
         "--cycles",
