@@ -43,7 +43,7 @@ pub enum Command {
 /// Flags of `pairs`.
 #[derive(Debug, Args)]
 pub struct PairsCmd {
-    /// The output directory of scripts/scale_pairs.sh (k<K>/p<i>/ run directories).
+    /// The output directory of scripts/scale_pairs.sh (`k<K>/p<i>/` run directories).
     #[arg(value_name = "DIR")]
     pub dir: PathBuf,
     /// Also put the table, under a heading, into this Markdown file (e.g. docs/SCALING.md),

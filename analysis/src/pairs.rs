@@ -1,5 +1,5 @@
 //! `pendulum-analyze pairs DIR`: how the loop's cost grows with the number of independent
-//! plant/controller pairs on the machine (`scripts/scale_pairs.sh`): DIR/k<K>/p<i>/ holds
+//! plant/controller pairs on the machine (`scripts/scale_pairs.sh`): `DIR/k<K>/p<i>/` holds
 //! pair i of the run with K pairs.
 //!
 //! # Metrics, per K (all pairs of that K)
