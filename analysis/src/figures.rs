@@ -85,6 +85,15 @@ fn read_trace(run: &Run, seconds: f64, kind: &'static str) -> Result<Trace> {
             .map(|x| x.parse::<f64>())
             .collect::<Result<_, _>>()
             .with_context(|| format!("{}:{}", path.display(), n + 2))?;
+        if v.len() != header.len() {
+            anyhow::bail!(
+                "{}:{}: {} values, the header has {} columns",
+                path.display(),
+                n + 2,
+                v.len(),
+                header.len()
+            );
+        }
         if v[ct] > seconds + 1e-9 {
             break;
         }

@@ -205,7 +205,13 @@ pub struct TraceRow {
     pub saturated: bool,
 }
 
-/// Header of `trace.csv`.
+/// Header of `trace.csv`: one row per cycle k of the plant's loop. `k` the cycle; `t` = k·Ts
+/// (s); `r` the reference and `y` the measured output (rad); `u` the torque applied over the
+/// cycle (N·m, after the actuator clamp or the safe torque/state); `du` = u(k) − u(k−1) (N·m);
+/// `theta` (rad) and `theta_dot` (rad/s) the plant's state published at k; `qp_sweeps` the
+/// controller's Hildreth sweeps for this sample (a count; 0 for laws without a QP);
+/// `qp_limit_hit`, `miss` (the torque missed its deadline), `lost` (the controller was lost)
+/// and `saturated` (the torque was clamped) are 0 or 1. The README, "Metrics", lists them too.
 pub const TRACE_HEADER: &str =
     "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss,lost,saturated";
 

@@ -282,54 +282,7 @@ impl Hist {
     /// #[Buckets =           26, SubBuckets     =         2048]
     /// ```
     pub fn hgrm_string(&self) -> String {
-        let h = &self.h;
-        let mut out = String::new();
-        let _ = write!(
-            out,
-            "{:>12} {:>14} {:>10} {:>14}\n\n",
-            "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
-        );
-        if !h.is_empty() {
-            let mut total = 0u64;
-            for v in h.iter_quantiles(5) {
-                total += v.count_since_last_iteration();
-                let q = v.quantile_iterated_to();
-                let value = v.value_iterated_to() as f64;
-                if q < 1.0 {
-                    let _ = writeln!(
-                        out,
-                        "{:>12.3} {:>2.12} {:>10} {:>14.2}",
-                        value,
-                        q,
-                        total,
-                        1.0 / (1.0 - q)
-                    );
-                } else {
-                    let _ = writeln!(out, "{value:>12.3} {q:>2.12} {total:>10}");
-                }
-            }
-        }
-        let (mean, sd, max) = if h.is_empty() {
-            (0.0, 0.0, 0.0)
-        } else {
-            (h.mean(), h.stdev(), h.max() as f64)
-        };
-        let sub_buckets = (2 * 10u64.pow(u32::from(h.sigfig()))).next_power_of_two();
-        let _ = writeln!(
-            out,
-            "#[Mean    = {mean:>12.3}, StdDeviation   = {sd:>12.3}]"
-        );
-        let _ = writeln!(
-            out,
-            "#[Max     = {max:>12.3}, Total count    = {:>12}]",
-            h.len()
-        );
-        let _ = writeln!(
-            out,
-            "#[Buckets = {:>12}, SubBuckets     = {sub_buckets:>12}]",
-            h.buckets()
-        );
-        out
+        hgrm_of(&self.h)
     }
 
     /// Writes [`Hist::hgrm_string`] to `path`.
@@ -374,9 +327,113 @@ impl Hist {
     }
 }
 
+/// The percentile distribution of `h` as the Java `HistogramLogProcessor` prints it (its
+/// `.hgrm` output, values unscaled, 3 decimals): the rows of [`percentile_rows`], then the mean,
+/// standard deviation, maximum, total count, buckets and sub-buckets.
+pub fn hgrm_of(h: &Histogram<u64>) -> String {
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        "{:>12} {:>14} {:>10} {:>14}\n\n",
+        "Value", "Percentile", "TotalCount", "1/(1-Percentile)"
+    );
+    for (value, percent, total) in percentile_rows(h) {
+        let value = value as f64;
+        let q = percent / 100.0;
+        if percent != 100.0 {
+            let _ = writeln!(
+                out,
+                "{:>12.3} {:>2.12} {:>10} {:>14.2}",
+                value,
+                q,
+                total,
+                1.0 / (1.0 - q)
+            );
+        } else {
+            let _ = writeln!(out, "{value:>12.3} {q:>2.12} {total:>10}");
+        }
+    }
+    let (mean, sd, max) = if h.is_empty() {
+        (0.0, 0.0, 0.0)
+    } else {
+        (h.mean(), h.stdev(), h.max() as f64)
+    };
+    let sub_buckets = (2 * 10u64.pow(u32::from(h.sigfig()))).next_power_of_two();
+    let _ = writeln!(
+        out,
+        "#[Mean    = {mean:>12.3}, StdDeviation   = {sd:>12.3}]"
+    );
+    let _ = writeln!(
+        out,
+        "#[Max     = {max:>12.3}, Total count    = {:>12}]",
+        h.len()
+    );
+    let _ = writeln!(
+        out,
+        "#[Buckets = {:>12}, SubBuckets     = {sub_buckets:>12}]",
+        h.buckets()
+    );
+    out
+}
+
+/// The rows of the percentile distribution (`.hgrm`) of `h`, as the reference implementation
+/// (Java HdrHistogram's `PercentileIterator` with 5 ticks per half distance, which
+/// `HistogramLogProcessor` prints) computes them: (highest equivalent value, percentile level in
+/// percent, total count up to the value). The levels are stepped in percent, as the reference
+/// does; stepping in quantiles (`iter_quantiles`) accumulates a floating-point error
+/// (0.30000000000000004) that, where n·q is a whole number, reports the next rank.
+pub fn percentile_rows(h: &Histogram<u64>) -> Vec<(u64, f64, u64)> {
+    let total = h.len();
+    let vals: Vec<(u64, u64)> = h
+        .iter_recorded()
+        .map(|v| (v.value_iterated_to(), v.count_at_value()))
+        .collect();
+    let mut rows = Vec::new();
+    if total == 0 || vals.is_empty() {
+        return rows;
+    }
+    let (mut i, mut cum, mut fresh) = (0usize, 0u64, true);
+    let (mut level, mut last) = (0.0f64, false);
+    loop {
+        // the reference's hasNext: values left, else one last row at 100 %
+        if cum >= total {
+            if last {
+                break;
+            }
+            level = 100.0;
+            last = true;
+        }
+        // its next(): the first recorded value whose cumulative percentage reaches the level
+        loop {
+            if fresh {
+                cum += vals[i].1;
+                fresh = false;
+            }
+            if 100.0 * cum as f64 / total as f64 >= level {
+                rows.push((vals[i].0, level, cum));
+                if !last {
+                    let halvings = ((100.0 / (100.0 - level)).ln() / 2f64.ln()).trunc();
+                    let ticks = 5 * 2f64.powf(halvings + 1.0) as i64;
+                    level += 100.0 / ticks as f64;
+                }
+                break;
+            }
+            if i + 1 == vals.len() {
+                return rows;
+            }
+            i += 1;
+            fresh = true;
+        }
+    }
+    rows
+}
+
 /// Writes the interval logs of several histograms into one `.hlog` file (HdrHistogram interval
-/// log format 1.3, V2 deflate-compressed, base64), one line per interval, tagged with the
-/// histogram's name (`Tag=<name>,start,duration,max,histogram`). Start times are seconds since
+/// log format 1.3, V2 deflate-compressed, base64), one line per interval; with more than one
+/// histogram each line is tagged with the histogram's name (`Tag=<name>,start,…`), a single
+/// histogram's lines are untagged (`start,duration,max,histogram`, which the Java
+/// `HistogramLogProcessor -i FILE` reads without `-tag`). The header names the histograms and
+/// their unit (ns for names ending in `_ns`, counts otherwise). Start times are seconds since
 /// the `#[StartTime]` header (the wall-clock time at which the earliest histogram was created);
 /// the max column is in ns. Values beyond the raw capacity are noted in a comment.
 pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
@@ -392,9 +449,16 @@ pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
         .as_secs_f64();
 
     let mut buf: Vec<u8> = Vec::new();
+    let unit = if hists.iter().all(|h| h.name.ends_with("_ns")) {
+        "values in ns (CLOCK_MONOTONIC)"
+    } else {
+        "values are counts (not ns), e.g. QP sweeps per sample"
+    };
+    let names: Vec<&str> = hists.iter().map(|h| h.name).collect();
     writeln!(
         buf,
-        "#pendulum-rt interval log; values in ns (CLOCK_MONOTONIC)"
+        "#pendulum-rt interval log of {}; {unit}",
+        names.join(", ")
     )?;
     for h in hists {
         if h.raw_dropped > 0 {
@@ -424,8 +488,11 @@ pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
         let mut writer = IntervalLogWriterBuilder::new()
             .begin_log_with(&mut buf, &mut serializer)
             .context("starting the interval log")?;
+        // one histogram per file (what the processes write): untagged lines, which
+        // HistogramLogProcessor -i FILE reads without -tag; several: each tagged with its name
+        let tagged = hists.len() > 1;
         for h in hists {
-            let tag = Tag::new(h.name);
+            let tag = tagged.then(|| Tag::new(h.name)).flatten();
             for (start, duration, ih) in h.intervals(base.0)? {
                 writer
                     .write_histogram(&ih, start, duration, tag)
@@ -444,6 +511,37 @@ pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_one_metric_hlog_is_untagged_and_its_header_names_the_unit() {
+        let dir = std::env::temp_dir().join(format!("hlog-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut ns = Hist::new("compute_ns", 10).unwrap();
+        let mut sweeps = Hist::new("qp_sweeps", 10).unwrap();
+        for v in [100, 200, 300] {
+            ns.record(v);
+            sweeps.record(v / 100);
+        }
+        ns.write_hlog(&dir.join("a.hlog")).unwrap();
+        sweeps.write_hlog(&dir.join("b.hlog")).unwrap();
+        write_hlog_set(&dir.join("c.hlog"), &[&ns, &sweeps]).unwrap();
+        let text = |f: &str| std::fs::read_to_string(dir.join(f)).unwrap();
+        let data = |t: &str| {
+            t.lines()
+                .filter(|l| !l.starts_with('#') && !l.starts_with('"'))
+                .map(str::to_string)
+                .collect::<Vec<_>>()
+        };
+        let (a, b, c) = (text("a.hlog"), text("b.hlog"), text("c.hlog"));
+        assert!(a.starts_with("#pendulum-rt interval log of compute_ns; values in ns"), "{a}");
+        assert!(b.contains("values are counts (not ns)"), "{b}");
+        assert!(!data(&a).is_empty() && data(&a).iter().all(|l| !l.starts_with("Tag=")));
+        assert!(data(&c).iter().all(|l| l.starts_with("Tag=")), "{c}");
+        // and it reads back whole, untagged or tagged
+        assert_eq!(read_hlog_total(&dir.join("a.hlog"), "compute_ns").unwrap().len(), 3);
+        assert_eq!(read_hlog_total(&dir.join("c.hlog"), "qp_sweeps").unwrap().len(), 3);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn saturates_and_counts() {
