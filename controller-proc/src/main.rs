@@ -4,6 +4,7 @@
 
 mod clean_cmd;
 mod design_cmd;
+mod replay_cmd;
 mod report_cmd;
 mod run_cmd;
 mod simulate_cmd;
@@ -31,6 +32,9 @@ enum Command {
     Run(run_cmd::RunCmd),
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),
+    /// Feed a run's recorded measurements into a law open-loop: recorded and replayed torque
+    /// and the step cost per cycle.
+    Replay(replay_cmd::ReplayCmd),
     /// Remove the files a domain's runs left behind (refused while a process of it is alive);
     /// --dead: every domain whose processes are all dead.
     Clean(clean_cmd::CleanCmd),
@@ -46,6 +50,7 @@ fn main() -> ExitCode {
         Command::Simulate(c) => c.run(),
         Command::Run(c) => c.run(),
         Command::Report(c) => c.run(),
+        Command::Replay(c) => c.run(),
         Command::Clean(c) => c.run(),
     };
     runtime::cli::exit_status("controller-proc", result)

@@ -17,9 +17,9 @@ use runtime::report::{
 #[derive(Debug, Args)]
 pub struct RunCmd {
     #[command(flatten)]
-    law: LawFlags,
+    pub(crate) law: LawFlags,
     #[command(flatten)]
-    design: DesignFlags,
+    pub(crate) design: DesignFlags,
     #[command(flatten)]
     scenario: ScenarioFlags,
     #[command(flatten)]

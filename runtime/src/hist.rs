@@ -533,13 +533,26 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         let (a, b, c) = (text("a.hlog"), text("b.hlog"), text("c.hlog"));
-        assert!(a.starts_with("#pendulum-rt interval log of compute_ns; values in ns"), "{a}");
+        assert!(
+            a.starts_with("#pendulum-rt interval log of compute_ns; values in ns"),
+            "{a}"
+        );
         assert!(b.contains("values are counts (not ns)"), "{b}");
         assert!(!data(&a).is_empty() && data(&a).iter().all(|l| !l.starts_with("Tag=")));
         assert!(data(&c).iter().all(|l| l.starts_with("Tag=")), "{c}");
         // and it reads back whole, untagged or tagged
-        assert_eq!(read_hlog_total(&dir.join("a.hlog"), "compute_ns").unwrap().len(), 3);
-        assert_eq!(read_hlog_total(&dir.join("c.hlog"), "qp_sweeps").unwrap().len(), 3);
+        assert_eq!(
+            read_hlog_total(&dir.join("a.hlog"), "compute_ns")
+                .unwrap()
+                .len(),
+            3
+        );
+        assert_eq!(
+            read_hlog_total(&dir.join("c.hlog"), "qp_sweeps")
+                .unwrap()
+                .len(),
+            3
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 

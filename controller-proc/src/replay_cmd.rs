@@ -1,0 +1,181 @@
+//! `controller-proc replay`: the recorded measurements of a run fed into a law open-loop.
+//!
+//! Reads the run's `controller.json` (its `cmdline`: the recorded design, law and limits) and
+//! `trace.csv` (per cycle k: r, y, θ, θ̇ as the controller received them and the torque u the
+//! plant applied), builds the law as the run did (or `--law L` with the same design), and steps
+//! it once per recorded cycle with the recorded measurement. Writes per cycle
+//! `k,u_recorded,u_replayed,compute_ns` (`compute_ns`: the step timed with two CLOCK_MONOTONIC
+//! reads, ns, offline) and prints how far the replayed torque is from the recorded one.
+//!
+//! Replaying the recorded law reproduces its torques bit for bit where the plant applied the
+//! controller's torque unchanged: not on cycles whose torque was clamped (`saturated`), missed
+//! its deadline (`miss`) or was the safe state (`lost`); those are counted apart. Runs that
+//! served more than one session (a controller that resumed a running plant) are refused.
+
+use std::io::Write as _;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser};
+use common::{LawKind, Measurement, laws};
+use runtime::cli::UsageError;
+use runtime::report::ControllerReport;
+
+use crate::run_cmd::RunCmd;
+
+/// Flags of `replay`.
+#[derive(Debug, Args)]
+pub struct ReplayCmd {
+    /// The run directory (controller.json of schema 2, with its command line, and trace.csv).
+    #[arg(long, value_name = "DIR")]
+    run: PathBuf,
+    /// Replay this law instead of the recorded one (same design, limits and QP settings).
+    #[arg(long)]
+    law: Option<runtime::cli::LawArg>,
+    /// Write `k,u_recorded,u_replayed,compute_ns` per cycle to FILE, or to stdout with "-".
+    #[arg(long, value_name = "FILE|-")]
+    csv: Option<String>,
+}
+
+/// The recorded `controller-proc run` command line, parsed again.
+#[derive(Debug, Parser)]
+struct Recorded {
+    #[command(flatten)]
+    run: RunCmd,
+}
+
+/// One recorded cycle of trace.csv.
+struct Row {
+    k: u64,
+    m: Measurement,
+    u: f64,
+    /// The plant did not apply the controller's torque as sent (clamped, missed, safe state).
+    altered: bool,
+}
+
+fn read_trace(path: &std::path::Path) -> Result<Vec<Row>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| anyhow::anyhow!("{}: empty", path.display()))?
+        .split(',')
+        .collect();
+    let col = |n: &str| {
+        header
+            .iter()
+            .position(|h| *h == n)
+            .ok_or_else(|| anyhow::anyhow!("{}: no column {n}", path.display()))
+    };
+    let c = [
+        col("k")?,
+        col("r")?,
+        col("y")?,
+        col("u")?,
+        col("theta")?,
+        col("theta_dot")?,
+    ];
+    let flags: Vec<usize> = ["miss", "lost", "saturated"]
+        .iter()
+        .filter_map(|n| col(n).ok())
+        .collect();
+    let mut rows = Vec::new();
+    for (n, l) in lines.enumerate() {
+        let v: Vec<&str> = l.split(',').collect();
+        if v.len() != header.len() {
+            bail!(
+                "{}:{}: {} values, the header has {} columns",
+                path.display(),
+                n + 2,
+                v.len(),
+                header.len()
+            );
+        }
+        let f = |i: usize| {
+            v[i].parse::<f64>()
+                .with_context(|| format!("{}:{}: {:?}", path.display(), n + 2, v[i]))
+        };
+        rows.push(Row {
+            k: v[c[0]]
+                .parse()
+                .with_context(|| format!("{}:{}: k", path.display(), n + 2))?,
+            m: Measurement {
+                r: f(c[1])?,
+                y: f(c[2])?,
+                x: [f(c[4])?, f(c[5])?],
+            },
+            u: f(c[3])?,
+            altered: flags.iter().any(|&i| v[i] == "1"),
+        });
+    }
+    Ok(rows)
+}
+
+impl ReplayCmd {
+    /// Runs the replay.
+    pub fn run(self) -> Result<()> {
+        let cj = ControllerReport::load(&self.run.join("controller.json"))?;
+        if cj.cmdline.len() < 2 || cj.cmdline[1] != "run" {
+            bail!(
+                "{}/controller.json has no recorded `controller-proc run` command line (schema {}; runs before schema 2 cannot be replayed)",
+                self.run.display(),
+                cj.schema_version
+            );
+        }
+        if cj.counters.sessions > 1 || cj.counters.resumes > 0 {
+            bail!(
+                "{}: the controller served {} sessions ({} resumed): a replay from the start does not reproduce it",
+                self.run.display(),
+                cj.counters.sessions,
+                cj.counters.resumes
+            );
+        }
+        let args =
+            std::iter::once("controller-proc".to_string()).chain(cj.cmdline[2..].iter().cloned());
+        let rec = Recorded::try_parse_from(args)
+            .map_err(|e| UsageError(format!("the recorded command line does not parse: {e}")))?;
+        let d = rec.run.design.design()?;
+        let (recorded_kind, cfg) = rec.run.law.config()?;
+        let kind = self.law.map_or(recorded_kind, LawKind::from);
+        let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
+        // as the controller does before its loop: one warm step, then a clean state
+        let _ = law.step(&Measurement {
+            r: 0.0,
+            y: 0.0,
+            x: [0.0, 0.0],
+        });
+        law.reset();
+        let rows = read_trace(&self.run.join("trace.csv"))?;
+        let mut out: Box<dyn std::io::Write> = match self.csv.as_deref() {
+            None => Box::new(std::io::sink()),
+            Some("-") => Box::new(std::io::stdout().lock()),
+            Some(p) => Box::new(std::io::BufWriter::new(
+                std::fs::File::create(p).with_context(|| format!("creating {p}"))?,
+            )),
+        };
+        writeln!(out, "k,u_recorded,u_replayed,compute_ns")?;
+        let (mut same, mut differ, mut altered, mut max_diff) = (0u64, 0u64, 0u64, 0.0f64);
+        for row in &rows {
+            let t0 = runtime::clock::now_ns();
+            let a = law.step(&row.m);
+            let dt = runtime::clock::now_ns() - t0;
+            writeln!(out, "{},{},{},{dt}", row.k, row.u, a.u)?;
+            if row.altered {
+                altered += 1;
+            } else if a.u.to_bits() == row.u.to_bits() {
+                same += 1;
+            } else {
+                differ += 1;
+                max_diff = max_diff.max((a.u - row.u).abs());
+            }
+        }
+        out.flush()?;
+        eprintln!(
+            "controller-proc replay: {} cycles of {} replayed with {kind} (recorded: {recorded_kind}): {same} torques bit for bit equal, {differ} different (max |Δu| {max_diff:.3e} N·m), {altered} not comparable (clamped, missed or safe state)",
+            rows.len(),
+            self.run.display(),
+        );
+        Ok(())
+    }
+}
