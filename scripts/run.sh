@@ -45,6 +45,7 @@ ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable 
 usage() { sed -n '2,/^set -euo/p' "$0" | grep '^#' | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "run.sh: error: $1 needs a value" >&2; exit 2; }; }
 
+orig_args=("$@")
 while [ $# -gt 0 ]; do
   case "$1" in
     -h|--help) usage; exit 0 ;;
@@ -147,6 +148,8 @@ run_cyclictest() {
 
 interrupted=0
 mkdir -p "$out"
+# the command line of this run, one argument per line (the processes' own are in their JSON)
+printf '%s\n' "$0" "${orig_args[@]+"${orig_args[@]}"}" >"$out/cmdline"
 [ "$cyclictest" = 0 ] || run_cyclictest before
 clean_domain() { "$bin/controller-proc" clean --domain "$domain" >/dev/null 2>&1 || true; }
 trap clean_domain EXIT

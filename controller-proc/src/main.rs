@@ -11,7 +11,7 @@ mod simulate_cmd;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 
 /// The controller of pendulum-rt: designs the paper's GPC and predictive-PID laws, simulates
 /// them offline, and runs them against `plant-proc` over iceoryx2 shared memory.
@@ -38,6 +38,12 @@ enum Command {
     /// Remove the files a domain's runs left behind (refused while a process of it is alive);
     /// --dead: every domain whose processes are all dead.
     Clean(clean_cmd::CleanCmd),
+    /// Print the shell completion script of controller-proc (e.g. `controller-proc completions
+    /// bash > ~/.local/share/bash-completion/completions/controller-proc`).
+    Completions {
+        /// The shell: bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
 }
 
 #[global_allocator]
@@ -52,6 +58,15 @@ fn main() -> ExitCode {
         Command::Report(c) => c.run(),
         Command::Replay(c) => c.run(),
         Command::Clean(c) => c.run(),
+        Command::Completions { shell } => {
+            clap_complete::generate(
+                shell,
+                &mut Cli::command(),
+                "controller-proc",
+                &mut std::io::stdout(),
+            );
+            Ok(())
+        }
     };
     runtime::cli::exit_status("controller-proc", result)
 }

@@ -45,6 +45,8 @@ fn run_sh_runs_both_processes_and_prints_the_report() {
     // the 10 ms deadline is possible on this VM, and two_process_loop.rs asserts zero misses)
     assert!(r["deadline_misses"].is_u64(), "{stdout}");
     assert_eq!(r["law"], "gpc");
+    let cmdline = std::fs::read_to_string(out.join("cmdline")).expect("cmdline");
+    assert!(cmdline.contains("--law\ngpc\n"), "{cmdline}");
     for f in ["trace.csv", "report.txt", "plant.log", "controller.log"] {
         assert!(out.join(f).exists(), "{f} missing");
     }
