@@ -37,7 +37,7 @@ plant_args=() ctrl_args=()
 # flags of plant-proc only (value-taking), its boolean flags, and booleans of the controller
 plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s --controller-loss-ms --on-loss --ramp-ms --torque-limit "
 plant_bool_flags=" --no-probe "
-both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s --cpu-dma-latency-us "
+both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s --cpu-dma-latency-us --config "
 cyclictest=0 ct_loops=""
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "

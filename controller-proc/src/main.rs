@@ -29,6 +29,7 @@ enum Command {
     /// Run the closed loop offline (docs/CONTROL.md S7) and print the trace and tracking metrics.
     Simulate(simulate_cmd::SimulateCmd),
     /// Run the controller against a running plant-proc over iceoryx2 (the real-time loop).
+    #[command(args_override_self = true)]
     Run(run_cmd::RunCmd),
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),

@@ -227,6 +227,7 @@ impl RunCmd {
         };
         let report = ControllerReport::new(facts, c, histograms, outcome.time, interrupted, info);
         write_json(&out.join("controller.json"), &report)?;
+        runtime::config::write_resolved(out, "controller")?;
         eprintln!(
             "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped{}; results in {}",
             c.cycles,

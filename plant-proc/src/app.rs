@@ -29,7 +29,7 @@ use runtime::report::{
 /// control, 3 when it ended with the controller lost, 2 for a bad flag or value, 1 for any
 /// other failure.
 #[derive(Debug, Parser)]
-#[command(version, about, long_about = None)]
+#[command(version, about, long_about = None, args_override_self = true)]
 pub struct Cli {
     #[command(flatten)]
     model: ModelFlags,
@@ -435,6 +435,7 @@ pub fn run(cli: Cli) -> Result<bool> {
     };
     let report = PlantReport::new(facts, c, histograms, outcome.time, interrupted, info);
     write_json(&out.join("plant.json"), &report)?;
+    runtime::config::write_resolved(out, "plant")?;
     if ended_lost {
         eprintln!(
             "plant-proc: warning: the run ended with the controller lost: {} cycles applied the safe state ({}); exit status 3",

@@ -34,13 +34,44 @@ pub fn one_line(msg: &str) -> String {
         .join("; ")
 }
 
-/// Parses the command line of binary `name`; on a bad flag prints one line and exits 2.
+/// Parses the command line of binary `name`, with `--config FILE` expanded
+/// ([`crate::config::expand`]); records the resolved settings ([`crate::config::resolved`]).
+/// On a bad flag, key or value prints one line (naming the config file when the flag came from
+/// it) and exits 2.
 pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
-    match P::try_parse() {
-        Ok(p) => p,
+    let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    let (args, from_file) = match crate::config::expand(&argv) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("{name}: error: {e}");
+            std::process::exit(2);
+        }
+    };
+    let cmd = P::command();
+    let parsed = cmd
+        .clone()
+        .try_get_matches_from(&args)
+        .and_then(|m| P::from_arg_matches(&m).map(|p| (p, m)));
+    match parsed {
+        Ok((p, m)) => {
+            crate::config::set_resolved(crate::config::resolved(
+                &cmd,
+                &m,
+                crate::config::section_of(name),
+            ));
+            p
+        }
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version
         Err(e) => {
-            eprintln!("{name}: {}", one_line(&e.render().to_string()));
+            let line = one_line(&e.render().to_string());
+            let blamed = from_file.iter().find(|f| line.contains(f.as_str()));
+            match blamed {
+                Some(f) => eprintln!(
+                    "{name}: {line} (key {} of the --config file)",
+                    f.trim_start_matches("--")
+                ),
+                None => eprintln!("{name}: {line}"),
+            }
             std::process::exit(2);
         }
     }
@@ -88,6 +119,11 @@ pub struct RtFlags {
     /// iceoryx2 domain: processes meet only within the same domain (1–32 of A–Z a–z 0–9 _ -).
     #[arg(long, default_value = "pendulum")]
     pub domain: String,
+    /// Read flags from this TOML file first (keys = the long flags without --; top-level keys
+    /// for both processes, [plant] and [controller] tables for one; the command line
+    /// overrides it). Every run directory gets config.toml, which reruns the run exactly.
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<std::path::PathBuf>,
     /// Hold the CPU wake-up latency target (/dev/cpu_dma_latency, PM QoS) at this many µs
     /// for the whole run, as cyclictest does: 0 keeps the CPUs out of deep idle, so a wake-up
     /// does not pay for leaving it and the caches stay warm. `off`: leave it alone. Needs root;

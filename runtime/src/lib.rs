@@ -16,6 +16,7 @@
 pub mod activity;
 pub mod cli;
 pub mod clock;
+pub mod config;
 pub mod events;
 pub mod files;
 pub mod hist;

@@ -229,6 +229,7 @@ pub fn merge(dir: &Path, machine: &MachineInfo) -> Result<String> {
     let ctrl = ControllerReport::load(&dir.join("controller.json"))?;
     let report = Report::merge(plant, ctrl, machine.clone());
     write_json(&dir.join("report.json"), &report)?;
+    crate::config::merge_resolved(dir)?;
     let text = text_report(&report);
     std::fs::write(dir.join("report.txt"), &text)
         .with_context(|| format!("writing {}/report.txt", dir.display()))?;
