@@ -120,7 +120,7 @@ pub struct RtFlags {
     #[arg(long, default_value = "pendulum")]
     pub domain: String,
     /// Read flags from this TOML file first (keys = the long flags without --; top-level keys
-    /// for both processes, [plant] and [controller] tables for one; the command line
+    /// for both processes, `[plant]` and `[controller]` tables for one; the command line
     /// overrides it). Every run directory gets config.toml, which reruns the run exactly.
     #[arg(long, value_name = "FILE.toml")]
     pub config: Option<std::path::PathBuf>,
