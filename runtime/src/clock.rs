@@ -123,6 +123,12 @@ pub fn thread_cpu_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// The current wall-clock time as the results files store it (`start_time`, `end_time`):
+/// UTC, RFC 3339, whole seconds.
+pub fn utc_now() -> String {
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,7 +48,7 @@ pub struct ProcessFacts {
 /// prints each refused privilege as a warning, pre-faults the stack and the allocator pool,
 /// and measures the timer overhead.
 pub fn rt_startup(process: &'static str, req: &crate::rt::RtRequest) -> ProcessFacts {
-    let start_time = crate::report::utc_now();
+    let start_time = crate::clock::utc_now();
     let rt = crate::rt::apply(req);
     for w in &rt.warnings {
         eprintln!("{process}-proc: warning: {w}");

@@ -42,10 +42,7 @@ pub const SCHEMA_VERSION: u32 = 2;
 /// `tool_version` of the files this build writes.
 pub const TOOL_VERSION: &str = concat!("pendulum-rt ", env!("CARGO_PKG_VERSION"));
 
-/// The current time as `tool_version`'s companions store it: UTC, RFC 3339, seconds.
-pub fn utc_now() -> String {
-    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
-}
+pub use crate::clock::utc_now;
 
 impl Report {
     /// Merges the two process reports (`cmdline` is the merging command's).
