@@ -48,22 +48,8 @@ pub struct Trace {
 /// Reads t, r, y, u of the run's `trace.csv`, the first `seconds`.
 fn read_trace(run: &Run, seconds: f64, kind: &'static str) -> Result<Trace> {
     let path = run.trace_path();
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.is_empty());
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| anyhow!("{}: empty", path.display()))?
-        .split(',')
-        .collect();
-    let col = |name: &str| {
-        header
-            .iter()
-            .position(|h| *h == name)
-            .ok_or_else(|| anyhow!("{}: no column {name}", path.display()))
-    };
+    let table = runtime::trace::Table::read(&path)?;
+    let col = |n: &str| table.col(n).with_context(|| path.display().to_string());
     let (ct, cr, cy, cu) = (col("t")?, col("r")?, col("y")?, col("u")?);
     let mut tr = Trace {
         law: run.law(),
@@ -79,21 +65,7 @@ fn read_trace(run: &Run, seconds: f64, kind: &'static str) -> Result<Trace> {
             period_ns: run.period_ns() as f64,
         }),
     };
-    for (n, l) in lines.enumerate() {
-        let v: Vec<f64> = l
-            .split(',')
-            .map(|x| x.parse::<f64>())
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("{}:{}", path.display(), n + 2))?;
-        if v.len() != header.len() {
-            anyhow::bail!(
-                "{}:{}: {} values, the header has {} columns",
-                path.display(),
-                n + 2,
-                v.len(),
-                header.len()
-            );
-        }
+    for v in &table.rows {
         if v[ct] > seconds + 1e-9 {
             break;
         }

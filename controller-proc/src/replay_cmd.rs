@@ -54,62 +54,27 @@ struct Row {
 }
 
 fn read_trace(path: &std::path::Path) -> Result<Vec<Row>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .ok_or_else(|| anyhow::anyhow!("{}: empty", path.display()))?
-        .split(',')
-        .collect();
-    let col = |n: &str| {
-        header
-            .iter()
-            .position(|h| *h == n)
-            .ok_or_else(|| anyhow::anyhow!("{}: no column {n}", path.display()))
-    };
-    let c = [
-        col("k")?,
-        col("r")?,
-        col("y")?,
-        col("u")?,
-        col("theta")?,
-        col("theta_dot")?,
-    ];
+    let t = runtime::trace::Table::read(path)?;
+    let col = |n: &str| t.col(n).with_context(|| path.display().to_string());
+    let [k, r, y, u, th, om] = ["k", "r", "y", "u", "theta", "theta_dot"].map(col);
+    let (k, r, y, u, th, om) = (k?, r?, y?, u?, th?, om?);
     let flags: Vec<usize> = ["miss", "lost", "saturated"]
         .iter()
-        .filter_map(|n| col(n).ok())
+        .filter_map(|n| t.col(n).ok())
         .collect();
-    let mut rows = Vec::new();
-    for (n, l) in lines.enumerate() {
-        let v: Vec<&str> = l.split(',').collect();
-        if v.len() != header.len() {
-            bail!(
-                "{}:{}: {} values, the header has {} columns",
-                path.display(),
-                n + 2,
-                v.len(),
-                header.len()
-            );
-        }
-        let f = |i: usize| {
-            v[i].parse::<f64>()
-                .with_context(|| format!("{}:{}: {:?}", path.display(), n + 2, v[i]))
-        };
-        rows.push(Row {
-            k: v[c[0]]
-                .parse()
-                .with_context(|| format!("{}:{}: k", path.display(), n + 2))?,
+    Ok(t.rows
+        .iter()
+        .map(|v| Row {
+            k: v[k] as u64,
             m: Measurement {
-                r: f(c[1])?,
-                y: f(c[2])?,
-                x: [f(c[4])?, f(c[5])?],
+                r: v[r],
+                y: v[y],
+                x: [v[th], v[om]],
             },
-            u: f(c[3])?,
-            altered: flags.iter().any(|&i| v[i] == "1"),
-        });
-    }
-    Ok(rows)
+            u: v[u],
+            altered: flags.iter().any(|&i| v[i] == 1.0),
+        })
+        .collect())
 }
 
 impl ReplayCmd {

@@ -25,6 +25,7 @@ pub mod liveness;
 pub mod report;
 pub mod rt;
 pub mod rtalloc;
+pub mod trace;
 pub mod transport;
 
 pub use clock::{
