@@ -270,7 +270,11 @@ impl Comparison {
         for r in &self.rows {
             for when in ["before", "after"] {
                 let p = r.run.dir().join(format!("cyclictest-{when}.json"));
-                if p.exists() && crate::floor::read_json(&p, &mut pooled).is_err() {
+                if p.exists()
+                    && let Err(e) = crate::floor::read_json(&p, &mut pooled)
+                {
+                    // said, not dropped: the pooled row would leave this file out
+                    let _ = writeln!(s, "| all runs | not pooled: {e:#} | | | | | | |\n");
                     return;
                 }
             }

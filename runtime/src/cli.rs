@@ -40,7 +40,8 @@ pub fn one_line(msg: &str) -> String {
 /// it) and exits 2.
 pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
-    let (args, from_file) = match crate::config::expand(&argv) {
+    let section = crate::config::section_of(name);
+    let (args, from_file) = match crate::config::expand(&argv, section) {
         Ok(x) => x,
         Err(e) => {
             eprintln!("{name}: error: {e}");
@@ -54,11 +55,7 @@ pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
         .and_then(|m| P::from_arg_matches(&m).map(|p| (p, m)));
     match parsed {
         Ok((p, m)) => {
-            crate::config::set_resolved(crate::config::resolved(
-                &cmd,
-                &m,
-                crate::config::section_of(name),
-            ));
+            crate::config::set_resolved(crate::config::resolved(&cmd, &m, section));
             p
         }
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version

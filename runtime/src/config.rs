@@ -108,16 +108,15 @@ pub fn flags_of(file: &Path, section: &str) -> Result<Vec<OsString>, ConfigError
     Ok(out)
 }
 
-/// `args` (argv) with `--config FILE` expanded: the file's flags inserted after the program
+/// `args` (argv) with `--config FILE` expanded for `section` ([`section_of`] the program):
+/// the file's flags inserted after the program
 /// (and after its subcommand, if the first argument is one), before the command line's own.
 /// The `--config` argument itself stays (the processes show it in `--help`). Also returns the
 /// flags that came from the file, to name the file in an error about them.
-pub fn expand(args: &[OsString]) -> Result<(Vec<OsString>, Vec<String>), ConfigError> {
-    let program = args
-        .first()
-        .and_then(|a| Path::new(a).file_name())
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
+pub fn expand(
+    args: &[OsString],
+    section: &str,
+) -> Result<(Vec<OsString>, Vec<String>), ConfigError> {
     let mut file = None;
     for (i, a) in args.iter().enumerate() {
         let s = a.to_string_lossy();
@@ -130,7 +129,7 @@ pub fn expand(args: &[OsString]) -> Result<(Vec<OsString>, Vec<String>), ConfigE
     let Some(file) = file else {
         return Ok((args.to_vec(), Vec::new()));
     };
-    let flags = flags_of(Path::new(&file), section_of(&program))?;
+    let flags = flags_of(Path::new(&file), section)?;
     let from_file: Vec<String> = flags
         .iter()
         .map(|f| f.to_string_lossy().into_owned())
@@ -286,7 +285,7 @@ mod tests {
         .iter()
         .map(OsString::from)
         .collect();
-        let (out, from) = expand(&args).unwrap();
+        let (out, from) = expand(&args, "controller").unwrap();
         let out: Vec<String> = out
             .iter()
             .map(|a| a.to_string_lossy().into_owned())

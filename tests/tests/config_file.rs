@@ -6,6 +6,26 @@ use std::process::{Command, Stdio};
 
 use integration_tests::{binaries, controller, logs, scratch, spawn_pair, wait_pair};
 
+/// Starts `bin sub --config cfg --domain domain --out out extra…`, its output captured.
+fn start(
+    bin: &std::path::Path,
+    sub: &[&str],
+    cfg: &std::path::Path,
+    domain: &str,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> std::process::Child {
+    Command::new(bin)
+        .args(sub)
+        .args(["--config", cfg.to_str().unwrap()])
+        .args(["--domain", domain, "--out", out.to_str().unwrap()])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn")
+}
+
 #[test]
 fn a_run_started_from_its_config_toml_is_the_same_run_again() {
     let (domain, out) = scratch("cfg-a");
@@ -41,18 +61,8 @@ fn a_run_started_from_its_config_toml_is_the_same_run_again() {
     // again, from the file alone (a new domain and output directory on the command line)
     let (domain2, out2) = scratch("cfg-b");
     let (pb, cb) = binaries();
-    let start = |bin: &std::path::Path, sub: &[&str]| {
-        Command::new(bin)
-            .args(sub)
-            .args(["--config", cfg.to_str().unwrap()])
-            .args(["--domain", &domain2, "--out", out2.to_str().unwrap()])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawn")
-    };
-    let c2 = start(cb, &["run"]);
-    let p2 = start(pb, &[]);
+    let c2 = start(cb, &["run"], &cfg, &domain2, &out2, &[]);
+    let p2 = start(pb, &[], &cfg, &domain2, &out2, &[]);
     let (po2, co2) = wait_pair(p2, c2);
     assert!(
         po2.status.success() && co2.status.success(),
@@ -110,19 +120,15 @@ fn the_command_line_overrides_the_config_file() {
     )
     .unwrap();
     let (pb, cb) = binaries();
-    let start = |bin: &std::path::Path, sub: &[&str], extra: &[&str]| {
-        Command::new(bin)
-            .args(sub)
-            .args(["--config", f.to_str().unwrap(), "--cycles", "12"])
-            .args(["--domain", &domain, "--out", out.to_str().unwrap()])
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawn")
-    };
-    let c = start(cb, &["run"], &["--law", "ppid"]);
-    let p = start(pb, &[], &[]);
+    let c = start(
+        cb,
+        &["run"],
+        &f,
+        &domain,
+        &out,
+        &["--cycles", "12", "--law", "ppid"],
+    );
+    let p = start(pb, &[], &f, &domain, &out, &["--cycles", "12"]);
     let (po, co) = wait_pair(p, c);
     assert!(
         po.status.success() && co.status.success(),
