@@ -72,15 +72,21 @@ fn a_run_started_from_its_config_toml_is_the_same_run_again() {
     let trace = |d: &std::path::Path| std::fs::read_to_string(d.join("trace.csv")).unwrap();
     let (t1, t2) = (trace(&out), trace(&out2));
     assert_eq!(t1.lines().count(), 41);
-    // no miss in either run: the same closed loop, row for row
-    if !t1
-        .lines()
-        .chain(t2.lines())
-        .skip(1)
-        .any(|l| l.split(',').rev().take(3).any(|f| f == "1"))
-    {
-        assert_eq!(t1, t2, "the rerun from config.toml differs");
+    // the same closed loop, row for row, up to the first cycle whose timing differed (a missed
+    // deadline or a lost controller in either run: the columns miss and lost)
+    let timed = |l: &str| {
+        let f: Vec<&str> = l.split(',').collect();
+        f[f.len() - 3] == "1" || f[f.len() - 2] == "1"
+    };
+    let mut same = 0;
+    for (a, b) in t1.lines().zip(t2.lines()) {
+        if timed(a) || timed(b) {
+            break;
+        }
+        assert_eq!(a, b, "the rerun from config.toml differs at row {same}");
+        same += 1;
     }
+    assert!(same > 20, "only {same} rows before a miss: rerun the test");
 }
 
 #[test]
