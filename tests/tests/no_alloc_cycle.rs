@@ -143,9 +143,14 @@ fn run(law: LawKind, wake: WakeMode) {
     );
     // most states are answered (a stall of this noisy VM makes the controller skip a few)
     assert!(cc.cycles >= CYCLES / 2, "{law}: {cc:?}");
-    // the law was rehearsed inside the measured cycles (so ControlLaw::rehearse is covered)
-    assert!(
-        cc.law_rehearsals > 0 && cc.law_rehearsals + cc.law_rehearsals_skipped == cc.rehearsals,
+    // every echoed rehearsal either rehearsed the law or was counted as skipped; how many
+    // rehearsed depends on timing (a rehearsal handled less than four compute times before
+    // the next sample is skipped: once in CI all 26 echoed were), so no count is asserted
+    // here; that `ControlLaw::rehearse` allocates nothing for every law is proven without
+    // timing by common/tests/no_alloc_step.rs
+    assert_eq!(
+        cc.law_rehearsals + cc.law_rehearsals_skipped,
+        cc.rehearsals,
         "{law}: law rehearsals {cc:?}"
     );
     assert_eq!(
