@@ -26,6 +26,9 @@
 # before and after the loop (DIR/cyclictest-before.json, -after.json), then
 # `pendulum-analyze floor DIR`: the plant's wake lateness and the probe beside cyclictest's
 # p50/p99/max, with the ratios (DIR/floor.md, DIR/floor.json).
+# The recorder (`pendulum-observe record`, SCHED_OTHER, any CPU) records both sample streams
+# to DIR/run.mcap (open it in Foxglove or PlotJuggler); it is started and subscribed before
+# the loop, stopped after it (its log: DIR/recorder.log). --no-record runs without it.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
@@ -38,7 +41,7 @@ plant_args=() ctrl_args=()
 plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s --controller-loss-ms --on-loss --ramp-ms --torque-limit "
 plant_bool_flags=" --no-probe "
 both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s --cpu-dma-latency-us --config "
-cyclictest=0 ct_loops=""
+cyclictest=0 ct_loops="" record=1
 both_bool_flags=" --no-mlock "
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "
 
@@ -60,6 +63,7 @@ while [ $# -gt 0 ]; do
     --domain) need "$@"; domain=$2; shift 2 ;;
     --priority) need "$@"; priority=$2; shift 2 ;;
     --cyclictest) cyclictest=1; shift ;;
+    --no-record) record=0; shift ;;
     --cyclictest-loops) need "$@"; ct_loops=$2; cyclictest=1; shift 2 ;;
     --*=*) flag=${1%%=*}; val=${1#*=}; set -- "$flag" "$val" "${@:2}" ;;
     --*)
@@ -88,11 +92,10 @@ if [ "$cyclictest" = 1 ]; then
 fi
 
 echo "run.sh: building (release) ..." >&2
-if [ "$cyclictest" = 1 ]; then
-  cargo build --release -q -p plant-proc -p controller-proc -p analysis
-else
-  cargo build --release -q -p plant-proc -p controller-proc
-fi
+packages=(-p plant-proc -p controller-proc)
+[ "$cyclictest" = 0 ] || packages+=(-p analysis)
+[ "$record" = 0 ] || packages+=(-p observer)
+cargo build --release -q "${packages[@]}"
 bin="${CARGO_TARGET_DIR:-$here/target}/release"
 
 if [ -z "$law" ]; then
@@ -128,6 +131,7 @@ plant_cmd=("$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$pl
 # every flag and value checked by the process that takes it, before anything starts
 "${ctrl_cmd[@]}" --check || exit 2
 "${plant_cmd[@]}" --check || exit 2
+rec_cmd=("$bin/pendulum-observe" record --domain "$domain" --out "$out/run.mcap" --run-dir "$out")
 
 # cyclictest on the plant's CPU at the run's period and priority; $1 = before|after
 run_cyclictest() {
@@ -161,6 +165,24 @@ stop() {
   kill -TERM "$plant_pid" "$ctrl_pid" 2>/dev/null || true
 }
 trap stop INT TERM
+rec_pid=""
+if [ "$record" = 1 ]; then
+  rm -f "$out/run.mcap"
+  "${rec_cmd[@]}" 2>"$out/recorder.log" &
+  rec_pid=$!
+  # the file appears once the recorder is subscribed: then the loop's set-up connects it
+  for _ in $(seq 200); do
+    [ -s "$out/run.mcap" ] && break
+    kill -0 "$rec_pid" 2>/dev/null || break
+    sleep 0.05
+  done
+  if [ ! -s "$out/run.mcap" ]; then
+    echo "run.sh: error: the recorder did not start (see $out/recorder.log; --no-record runs without it):" >&2
+    cat "$out/recorder.log" >&2
+    kill -TERM "$rec_pid" 2>/dev/null || true
+    exit 1
+  fi
+fi
 # the log copies ignore the terminal's SIGINT: they end when the processes' stderr closes
 "${ctrl_cmd[@]}" 2> >(trap '' INT TERM; exec tee "$out/controller.log" >&2) &
 ctrl_pid=$!
@@ -193,7 +215,15 @@ if [ "$ctrl_done" -eq 0 ]; then
     kill -0 "$ctrl_pid" 2>/dev/null || break
   done
 fi
-# both are gone: their stderr copies end now
+# both are gone: the recorder writes what is left, its metadata and summary, and exits
+rec_rc=0
+if [ -n "$rec_pid" ]; then
+  kill -TERM "$rec_pid" 2>/dev/null || true
+  wait "$rec_pid" || rec_rc=$?
+  tail -n 1 "$out/recorder.log" | sed 's/^/run.sh: /' >&2
+  [ "$rec_rc" -eq 0 ] || echo "run.sh: warning: the recorder exited $rec_rc (see $out/recorder.log)" >&2
+fi
+# their stderr copies end now
 wait 2>/dev/null || true
 trap - INT TERM
 

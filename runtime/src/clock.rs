@@ -123,6 +123,23 @@ pub fn thread_cpu_ns() -> u64 {
         .saturating_add(ts.tv_nsec as u64)
 }
 
+/// Current `CLOCK_REALTIME` (Unix time) in nanoseconds. Only for labelling (e.g. the MCAP
+/// recording's time axis); never for a measured interval. 0 if the clock cannot be read.
+pub fn realtime_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_REALTIME is always supported on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts) };
+    if rc != 0 {
+        return 0;
+    }
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}
+
 /// The current wall-clock time as the results files store it (`start_time`, `end_time`):
 /// UTC, RFC 3339, whole seconds.
 pub fn utc_now() -> String {

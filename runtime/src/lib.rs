@@ -22,6 +22,8 @@ pub mod files;
 pub mod hist;
 pub mod lifecycle;
 pub mod liveness;
+#[cfg(feature = "recording")]
+pub mod recording;
 pub mod report;
 pub mod rt;
 pub mod rtalloc;

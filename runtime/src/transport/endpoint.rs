@@ -78,7 +78,7 @@ fn service_name(domain: &str, s: &str) -> Result<ServiceName, TransportError> {
     })
 }
 
-fn open_pubsub<T: Payload>(
+pub(super) fn open_pubsub<T: Payload>(
     node: &Node<ipc::Service>,
     name: &str,
     domain: &str,

@@ -66,7 +66,8 @@
 //! [`error`]: the errors; [`signals`]: the termination flag;
 //! [`node`]: node creation and the node-counter segment;
 //! [`ports`] over `endpoint`: the ports of both processes;
-//! [`scan`]: the domain's files, its live nodes, clean-up.
+//! [`scan`]: the domain's files, its live nodes, clean-up;
+//! [`tap`]: a read-only observer of both streams (recorder, monitor).
 
 pub mod config;
 mod endpoint;
@@ -75,6 +76,7 @@ pub mod node;
 pub mod ports;
 pub mod scan;
 pub mod signals;
+pub mod tap;
 
 pub use config::{MAX_DOMAIN_LEN, domain_config, domain_prefix, validate_domain};
 pub use error::{PortError, TransportError};
@@ -85,6 +87,7 @@ pub use scan::{
     leftover_files, live_nodes,
 };
 pub use signals::{install_termination_handler, termination_requested};
+pub use tap::Tap;
 
 // Used in the module docs' table.
 #[allow(unused_imports)]

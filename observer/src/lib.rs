@@ -1,0 +1,52 @@
+//! Tools that watch a running pair without being part of it: `pendulum-observe record`
+//! writes the run's sample streams to MCAP ([`record`]), `pendulum-observe monitor` shows
+//! them live in the terminal ([`monitor`]).
+//!
+//! Both attach to the domain as a [`runtime::transport::Tap`]: one more subscriber on each
+//! sample service, with no publisher, notifier or listener, so they cannot write into the loop
+//! or wake it, and a slow or killed one never blocks it (safe overflow). They run SCHED_OTHER
+//! on any CPU and poll.
+
+pub mod monitor;
+pub mod record;
+
+use clap::{Parser, Subcommand};
+
+/// The program's name in messages.
+pub const PROGRAM: &str = "pendulum-observe";
+
+/// `pendulum-observe`: watch a running plant/controller pair.
+#[derive(Debug, Parser)]
+#[command(name = PROGRAM, version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Record a domain's state and torque streams to an MCAP file (Foxglove, PlotJuggler,
+    /// ROS 2 tools) until SIGINT/SIGTERM or until the pair has left.
+    Record(record::RecordCmd),
+    /// Show a running domain live: θ, r and u, the counters and the latency percentiles of
+    /// the last seconds (q or Ctrl-C leaves; the pair is not disturbed).
+    Monitor(monitor::MonitorCmd),
+}
+
+impl Command {
+    /// Runs the subcommand.
+    pub fn run(self) -> anyhow::Result<()> {
+        match self {
+            Self::Record(c) => c.run(),
+            Self::Monitor(c) => c.run(),
+        }
+    }
+}
+
+/// Checks a domain name before any shared memory is touched (a usage error, exit 2).
+pub(crate) fn check_domain(domain: &str) -> anyhow::Result<()> {
+    runtime::transport::validate_domain(domain)
+        .map_err(|e| runtime::cli::UsageError(format!("--domain {domain:?}: {e}")).into())
+}

@@ -1,0 +1,225 @@
+//! [`Writer`]: appends the sample streams to `run.mcap` as they arrive.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use common::wire::{StateSample, TorqueSample};
+use serde::{Deserialize, Serialize};
+
+use super::msgs::{STATE_SCHEMA, TIMING_SCHEMA, TORQUE_SCHEMA};
+use super::pair::Pairer;
+use super::{RECORDER_METADATA, STATE_TOPIC, TIMING_TOPIC, TORQUE_TOPIC};
+
+/// How the file is written.
+#[derive(Debug, Clone, Copy)]
+pub struct Options {
+    /// Target size of one chunk (bytes, uncompressed): the writer's memory for messages.
+    pub chunk_bytes: u64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            chunk_bytes: 256 * 1024,
+        }
+    }
+}
+
+/// What the recorder saw and wrote (counts). Written into the file as the
+/// `pendulum.recorder` metadata record and printed by the recorder at its end.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecorderCounters {
+    /// State messages written (rehearsals excluded).
+    pub states: u64,
+    /// Torque messages written (rehearsal echoes excluded).
+    pub torques: u64,
+    /// Timing messages written (torques whose state was recorded).
+    pub timings: u64,
+    /// Rehearsal samples seen and not recorded (states and echoes).
+    pub rehearsals: u64,
+    /// State samples the recorder lost: gaps in `seq` within one plant incarnation (its
+    /// subscriber buffer overflowed: the recorder fell behind by more than the buffer).
+    pub states_lost: u64,
+    /// Torque samples the recorder lost: gaps in `seq` within one session, less the states
+    /// the controller itself skipped as stale (it never answered those).
+    pub torques_lost: u64,
+    /// Torques whose state was not recorded (no timing message for them).
+    pub torques_unpaired: u64,
+    /// Plant incarnations seen (sessions).
+    pub plant_incarnations: u64,
+}
+
+impl RecorderCounters {
+    fn as_metadata(&self) -> BTreeMap<String, String> {
+        let v = serde_json::to_value(self).expect("plain counters serialize");
+        v.as_object()
+            .expect("an object")
+            .iter()
+            .map(|(k, v)| (k.clone(), v.to_string()))
+            .collect()
+    }
+
+    /// Reads the counters back from the `pendulum.recorder` metadata record.
+    pub fn from_metadata(m: &BTreeMap<String, String>) -> Result<Self> {
+        let obj: serde_json::Map<String, serde_json::Value> = m
+            .iter()
+            .map(|(k, v)| {
+                let n: u64 = v
+                    .parse()
+                    .with_context(|| format!("recorder metadata {k} = {v:?}: not a count"))?;
+                Ok((k.clone(), serde_json::Value::from(n)))
+            })
+            .collect::<Result<_>>()?;
+        Ok(serde_json::from_value(serde_json::Value::Object(obj))?)
+    }
+}
+
+/// Appends state and torque samples to an MCAP file (see the [module docs](super)).
+pub struct Writer {
+    w: mcap::Writer<BufWriter<File>>,
+    state_ch: u16,
+    torque_ch: u16,
+    timing_ch: u16,
+    /// MCAP message sequence number (per file).
+    sequence: u32,
+    /// CLOCK_REALTIME − CLOCK_MONOTONIC (ns) at creation: maps sample stamps to Unix time.
+    offset_ns: i128,
+    pairer: Pairer,
+    buf: Vec<u8>,
+    /// Messages written per topic: (states, torques, timings).
+    written: (u64, u64, u64),
+}
+
+impl std::fmt::Debug for Writer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Writer")
+            .field("counters", &self.counters())
+            .finish()
+    }
+}
+
+fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> anyhow::Error + '_ {
+    move |e| anyhow::anyhow!("writing {}: {e}", path.display())
+}
+
+impl Writer {
+    /// Creates `path` (truncating it) and writes the header, schemas and channels.
+    pub fn create(path: &Path, opts: Options) -> Result<Self> {
+        let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let e = mcap_err(path);
+        let mut w = mcap::WriteOptions::new()
+            .compression(None)
+            .chunk_size(Some(opts.chunk_bytes))
+            .profile("")
+            .library(concat!("pendulum-rt ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(f))
+            .map_err(&e)?;
+        let none = BTreeMap::new();
+        let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16> {
+            let id = w
+                .add_schema(name, "jsonschema", schema.as_bytes())
+                .map_err(&e)?;
+            w.add_channel(id, topic, "json", &none).map_err(&e)
+        };
+        let state_ch = channel("pendulum.State", STATE_SCHEMA, STATE_TOPIC)?;
+        let torque_ch = channel("pendulum.Torque", TORQUE_SCHEMA, TORQUE_TOPIC)?;
+        let timing_ch = channel("pendulum.Timing", TIMING_SCHEMA, TIMING_TOPIC)?;
+        let offset_ns =
+            i128::from(crate::clock::realtime_ns()) - i128::from(crate::clock::now_ns());
+        Ok(Self {
+            w,
+            state_ch,
+            torque_ch,
+            timing_ch,
+            sequence: 0,
+            offset_ns,
+            pairer: Pairer::default(),
+            buf: Vec::with_capacity(512),
+            written: (0, 0, 0),
+        })
+    }
+
+    /// The counters so far.
+    pub fn counters(&self) -> RecorderCounters {
+        RecorderCounters {
+            states: self.written.0,
+            torques: self.written.1,
+            timings: self.written.2,
+            ..self.pairer.counters()
+        }
+    }
+
+    fn put<T: Serialize>(&mut self, channel_id: u16, stamp_ns: u64, msg: &T) -> Result<()> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, msg)?;
+        let t = (i128::from(stamp_ns) + self.offset_ns).clamp(0, i128::from(u64::MAX)) as u64;
+        self.sequence = self.sequence.wrapping_add(1);
+        self.w
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id,
+                    sequence: self.sequence,
+                    log_time: t,
+                    publish_time: t,
+                },
+                &self.buf,
+            )
+            .map_err(|e| anyhow::anyhow!("writing a message: {e}"))
+    }
+
+    /// Records a state sample (a rehearsal is only counted).
+    pub fn state(&mut self, s: &StateSample) -> Result<()> {
+        if let Some(m) = self.pairer.state(s) {
+            self.put(self.state_ch, s.publish_ns, &m)?;
+            self.written.0 += 1;
+        }
+        Ok(())
+    }
+
+    /// Records a torque sample and, if its state was recorded, its timing (a rehearsal echo
+    /// is only counted). Record the states of a poll before its torques ([`Pairer`]).
+    pub fn torque(&mut self, t: &TorqueSample) -> Result<()> {
+        if let Some((m, timing)) = self.pairer.torque(t) {
+            self.put(self.torque_ch, t.publish_ns, &m)?;
+            self.written.1 += 1;
+            if let Some(timing) = timing {
+                self.put(self.timing_ch, t.publish_ns, &timing)?;
+                self.written.2 += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Closes the open chunk and flushes it to the file (a later SIGKILL loses nothing
+    /// written before).
+    pub fn flush(&mut self) -> Result<()> {
+        self.w
+            .flush()
+            .map_err(|e| anyhow::anyhow!("flushing the recording: {e}"))
+    }
+
+    /// Writes the metadata records (`config`: the `pendulum.config` entries, if any; the
+    /// recorder's counters) and the summary, and closes the file.
+    pub fn finish(mut self, config: Option<BTreeMap<String, String>>) -> Result<RecorderCounters> {
+        let err = |e: mcap::McapError| anyhow::anyhow!("finishing the recording: {e}");
+        if let Some(c) = config {
+            self.w
+                .write_metadata(&mcap::records::Metadata {
+                    name: super::CONFIG_METADATA.to_string(),
+                    metadata: c,
+                })
+                .map_err(err)?;
+        }
+        self.w
+            .write_metadata(&mcap::records::Metadata {
+                name: RECORDER_METADATA.to_string(),
+                metadata: self.counters().as_metadata(),
+            })
+            .map_err(err)?;
+        self.w.finish().map_err(err)?;
+        Ok(self.counters())
+    }
+}
