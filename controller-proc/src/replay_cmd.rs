@@ -1,16 +1,26 @@
 //! `controller-proc replay`: the recorded measurements of a run fed into a law open-loop.
 //!
-//! Reads the run's `controller.json` (its `cmdline`: the recorded design, law and limits) and
-//! `trace.csv` (per cycle k: r, y, θ, θ̇ as the controller received them and the torque u the
-//! plant applied), builds the law as the run did (or `--law L` with the same design), and steps
-//! it once per recorded cycle with the recorded measurement. Writes per cycle
+//! Reads the run's `controller.json` (its `cmdline`: the recorded design, law and limits),
+//! builds the law as the run did (or `--law L` with the same design), and steps it once per
+//! recorded cycle with the recorded measurement. Writes per cycle
 //! `k,u_recorded,u_replayed,compute_ns` (`compute_ns`: the step timed with two CLOCK_MONOTONIC
 //! reads, ns, offline) and prints how far the replayed torque is from the recorded one.
 //!
-//! Replaying the recorded law reproduces its torques bit for bit where the plant applied the
-//! controller's torque unchanged: not on cycles whose torque was clamped (`saturated`), missed
-//! its deadline (`miss`) or was the safe state (`lost`); those are counted apart. Runs that
-//! served more than one session (a controller that resumed a running plant) are refused.
+//! The measurements come from (`--from`, default `auto`: the first that exists):
+//!
+//! - `run.mcap` (the recorder's file): every state the controller answered, with the torque it
+//!   commanded (`u` on `/pendulum/torque`, before the plant's limit) and the reference it
+//!   tracked (`r`). Every cycle is comparable; states the controller skipped as stale are not
+//!   stepped (it never stepped on them either). A recording that lost samples, or whose file
+//!   was cut (a killed recorder), is refused: the replay would not follow the run.
+//! - `trace.csv` (older runs, or `--no-record` ones): per cycle k, r, y, θ, θ̇ and the torque u
+//!   the plant *applied*. Replaying the recorded law reproduces its torques bit for bit where
+//!   the plant applied the controller's torque unchanged: not on cycles whose torque was
+//!   clamped (`saturated`), missed its deadline (`miss`) or was the safe state (`lost`); those
+//!   are counted apart.
+//!
+//! Runs that served more than one session (a controller that resumed a running plant) are
+//! refused.
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -35,6 +45,21 @@ pub struct ReplayCmd {
     /// Write `k,u_recorded,u_replayed,compute_ns` per cycle to FILE, or to stdout with "-".
     #[arg(long, value_name = "FILE|-")]
     csv: Option<String>,
+    /// Where the measurements come from: `mcap` (DIR/run.mcap), `trace` (DIR/trace.csv), or
+    /// `auto` (run.mcap if the run has one, else trace.csv).
+    #[arg(long, value_enum, default_value_t = Source::Auto)]
+    from: Source,
+}
+
+/// The recorded file a replay reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Source {
+    /// run.mcap if present, else trace.csv.
+    Auto,
+    /// The recorder's run.mcap.
+    Mcap,
+    /// trace.csv.
+    Trace,
 }
 
 /// The recorded `controller-proc run` command line, parsed again.
@@ -77,6 +102,61 @@ fn read_trace(path: &std::path::Path) -> Result<Vec<Row>> {
         .collect())
 }
 
+/// The answered cycles of a recording: each torque with the state it answers.
+fn read_mcap(path: &std::path::Path) -> Result<Vec<Row>> {
+    let rec = runtime::recording::read(path)?;
+    if let Some(why) = &rec.cut {
+        bail!(
+            "{}: {why}; a replay needs the whole recording (--from trace reads trace.csv)",
+            path.display()
+        );
+    }
+    if let Some(c) = rec.counters() {
+        let c = c?;
+        if c.states_lost > 0
+            || c.torques_lost > 0
+            || c.torques_unpaired > 0
+            || c.states_missed_at_start > 0
+        {
+            bail!(
+                "{}: the recorder lost {} states and {} torques, missed {} at the start ({} torques without their state): a replay from it would not follow the run (--from trace reads trace.csv)",
+                path.display(),
+                c.states_lost,
+                c.torques_lost,
+                c.states_missed_at_start,
+                c.torques_unpaired
+            );
+        }
+    }
+    let states: std::collections::HashMap<(u64, u64), &runtime::recording::StateMsg> = rec
+        .states
+        .iter()
+        .map(|s| ((s.incarnation, s.seq), s))
+        .collect();
+    rec.torques
+        .iter()
+        .map(|t| {
+            let s = states.get(&(t.session, t.seq)).with_context(|| {
+                format!(
+                    "{}: torque {} answers a state that is not recorded",
+                    path.display(),
+                    t.seq
+                )
+            })?;
+            Ok(Row {
+                k: t.seq,
+                m: Measurement {
+                    r: t.r,
+                    y: s.y,
+                    x: [s.theta, s.theta_dot],
+                },
+                u: t.u,
+                altered: false,
+            })
+        })
+        .collect()
+}
+
 impl ReplayCmd {
     /// Runs the replay.
     pub fn run(self) -> Result<()> {
@@ -111,7 +191,17 @@ impl ReplayCmd {
             x: [0.0, 0.0],
         });
         law.reset();
-        let rows = read_trace(&self.run.join("trace.csv"))?;
+        let mcap = self.run.join(runtime::recording::FILE_NAME);
+        let use_mcap = match self.from {
+            Source::Mcap => true,
+            Source::Trace => false,
+            Source::Auto => mcap.exists(),
+        };
+        let (rows, source) = if use_mcap {
+            (read_mcap(&mcap)?, runtime::recording::FILE_NAME)
+        } else {
+            (read_trace(&self.run.join("trace.csv"))?, "trace.csv")
+        };
         let mut out: Box<dyn std::io::Write> = match self.csv.as_deref() {
             None => Box::new(std::io::sink()),
             Some("-") => Box::new(std::io::stdout().lock()),
@@ -137,7 +227,7 @@ impl ReplayCmd {
         }
         out.flush()?;
         eprintln!(
-            "controller-proc replay: {} cycles of {} replayed with {kind} (recorded: {recorded_kind}): {same} torques bit for bit equal, {differ} different (max |Δu| {max_diff:.3e} N·m), {altered} not comparable (clamped, missed or safe state)",
+            "controller-proc replay: {} cycles of {}/{source} replayed with {kind} (recorded: {recorded_kind}): {same} torques bit for bit equal, {differ} different (max |Δu| {max_diff:.3e} N·m), {altered} not comparable (clamped, missed or safe state)",
             rows.len(),
             self.run.display(),
         );

@@ -85,13 +85,14 @@ fn config_metadata(dir: &Path) -> BTreeMap<String, String> {
 
 fn summary(c: &RecorderCounters) -> String {
     format!(
-        "{} states, {} torques, {} timings written; {} rehearsals not recorded; lost {} states and {} torques; {} torques without their state; {} plant incarnation{}",
+        "{} states, {} torques, {} timings written; {} rehearsals not recorded; lost {} states and {} torques; {} states missed at a session's start; {} torques without their state; {} plant incarnation{}",
         c.states,
         c.torques,
         c.timings,
         c.rehearsals,
         c.states_lost,
         c.torques_lost,
+        c.states_missed_at_start,
         c.torques_unpaired,
         c.plant_incarnations,
         if c.plant_incarnations == 1 { "" } else { "s" }

@@ -115,6 +115,65 @@ pub fn spawn_pair_wrapped(
     (p, c)
 }
 
+/// Path of `pendulum-observe` (the recorder and monitor), built once per test process.
+pub fn observer_bin() -> &'static PathBuf {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .current_dir(workspace_root())
+            .args(["build", "--release", "-q", "-p", "observer"])
+            .status()
+            .expect("running cargo build");
+        assert!(status.success(), "cargo build --release -p observer failed");
+        target_dir().join("release").join("pendulum-observe")
+    })
+}
+
+/// Starts `pendulum-observe record --domain DOMAIN --out OUT/run.mcap --run-dir OUT` with
+/// `extra` flags, as scripts/run.sh does, and returns once it is subscribed (its file exists).
+pub fn start_recorder(domain: &str, out: &Path, extra: &[&str]) -> Child {
+    // the pair's binaries first: a build after the recorder started would eat its --wait-s
+    let _ = binaries();
+    let file = out.join("run.mcap");
+    let _ = std::fs::remove_file(&file);
+    let mut child = Command::new(observer_bin())
+        .args(["record", "--domain", domain, "--out"])
+        .arg(&file)
+        .arg("--run-dir")
+        .arg(out)
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn pendulum-observe record");
+    let t0 = std::time::Instant::now();
+    while !file.exists() {
+        if let Ok(Some(st)) = child.try_wait() {
+            let o = child.wait_with_output().expect("recorder output");
+            panic!(
+                "the recorder exited {st} before it was ready: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(20),
+            "the recorder did not create {} within 20 s",
+            file.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child
+}
+
+/// Sends SIGTERM to `child` (as scripts/run.sh stops the recorder) and waits for its output.
+pub fn terminate(child: Child) -> Output {
+    // SAFETY: kill(2) with a pid we spawned and have not reaped (it may have exited: then the
+    // call fails harmlessly with ESRCH or hits the zombie).
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    child.wait_with_output().expect("child output")
+}
+
 /// Waits for both and returns their outputs (plant, controller).
 pub fn wait_pair(p: Child, c: Child) -> (Output, Output) {
     let po = p.wait_with_output().expect("plant output");

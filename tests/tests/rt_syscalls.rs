@@ -2,7 +2,9 @@
 //! prints nothing, does no file I/O, maps no memory and never waits on or wakes a lock.
 //!
 //! Both processes run under `strace -f` (40 cycles at 50 ms, in their own domain), once per
-//! wake-up mode. Each loop thread renames itself `plant-rt` / `controller-rt` just before its
+//! wake-up mode, the hybrid and event ones with the recorder (`pendulum-observe record`)
+//! subscribed to both streams, as `scripts/run.sh` runs it: an extra subscriber adds no system
+//! call to either loop. Each loop thread renames itself `plant-rt` / `controller-rt` just before its
 //! first cycle and back just after its last (`runtime::activity`), and `strace` prints those
 //! `prctl(PR_SET_NAME, ...)` calls, so the trace marks exactly the loop. Every system call the
 //! loop thread made in between must be one of [`ALLOWED`]:
@@ -173,7 +175,7 @@ fn strace() -> Result<PathBuf, String> {
 /// starve another pair's controller pinned there.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn run(law: &str, wake: &str) {
+fn run(law: &str, wake: &str, record: bool) {
     let _one = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -201,6 +203,7 @@ fn run(law: &str, wake: &str) {
     let cw: Vec<&str> = cw.iter().map(String::as_str).collect();
     let cycles = CYCLES.to_string();
     let common = ["--cycles", &cycles, "--period-ms", "50"];
+    let recorder = record.then(|| start_recorder(&domain, &out, &[]));
     let (p, c) = spawn_pair_wrapped(
         &pw,
         &cw,
@@ -216,6 +219,16 @@ fn run(law: &str, wake: &str) {
         po.status.success() && co.status.success(),
         "{law}/{wake}: a process failed under strace\n{logs}"
     );
+    if let Some(rec) = recorder {
+        let o = terminate(rec);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r = runtime::recording::read(&out.join("run.mcap")).unwrap();
+        assert_eq!(
+            r.states.len() as u64,
+            CYCLES,
+            "{law}/{wake}: the recorder was attached through the whole loop"
+        );
+    }
 
     for (process, trace, rt_name) in [
         ("plant", &ptrace, "plant-rt"),
@@ -258,17 +271,17 @@ fn run(law: &str, wake: &str) {
 
 #[test]
 fn loop_threads_make_only_sleep_and_event_syscalls_hybrid_ppid() {
-    run("ppid", "hybrid");
+    run("ppid", "hybrid", true);
 }
 
 #[test]
 fn loop_threads_make_only_sleep_and_event_syscalls_event_cgpc() {
-    run("cgpc", "event");
+    run("cgpc", "event", true);
 }
 
 #[test]
 fn loop_threads_make_only_sleep_and_event_syscalls_spin_gpc_online() {
-    run("gpc-online", "spin");
+    run("gpc-online", "spin", false);
 }
 
 #[test]

@@ -223,16 +223,28 @@ mod tests {
 
     #[test]
     fn a_message_round_trips_bit_for_bit_through_json() {
-        let s = StateSample {
-            theta: 0.1 + 0.2,
-            theta_dot: -1.0e-300,
-            y: std::f64::consts::PI,
-            ..state()
-        };
-        let m = StateMsg::from(&s);
-        let back: StateMsg = serde_json::from_slice(&serde_json::to_vec(&m).unwrap()).unwrap();
-        assert_eq!(back.theta.to_bits(), m.theta.to_bits());
-        assert_eq!(back.theta_dot.to_bits(), m.theta_dot.to_bits());
-        assert_eq!(back, m);
+        // serde_json parses floats exactly only with its `float_roundtrip` feature: without it
+        // about a third of these come back one ulp off (seen in a replay from run.mcap)
+        let mut x = 0x2545_f491_4f6c_dd1d_u64;
+        for _ in 0..10_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = f64::from_bits(x);
+            if !v.is_finite() {
+                continue;
+            }
+            let s = StateSample {
+                theta: v,
+                theta_dot: v * 1e-3,
+                y: (v.abs() + 1.0).ln(),
+                ..state()
+            };
+            let m = StateMsg::from(&s);
+            let back: StateMsg = serde_json::from_slice(&serde_json::to_vec(&m).unwrap()).unwrap();
+            assert_eq!(back.theta.to_bits(), m.theta.to_bits(), "{v:e}");
+            assert_eq!(back.theta_dot.to_bits(), m.theta_dot.to_bits());
+            assert_eq!(back.y.to_bits(), m.y.to_bits());
+        }
     }
 }

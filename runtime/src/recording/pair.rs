@@ -65,7 +65,10 @@ impl Pairer {
                     period_error_ns = s.publish_ns as i64 - publish as i64 - s.period_ns as i64;
                 }
             }
-            _ => self.counters.plant_incarnations += 1,
+            _ => {
+                self.counters.plant_incarnations += 1;
+                self.counters.states_missed_at_start += s.seq;
+            }
         }
         self.last_state = Some((s.incarnation, s.seq, s.publish_ns));
         self.ring[(s.seq % RING as u64) as usize] = Some(RingEntry {

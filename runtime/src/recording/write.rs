@@ -48,6 +48,11 @@ pub struct RecorderCounters {
     pub torques_lost: u64,
     /// Torques whose state was not recorded (no timing message for them).
     pub torques_unpaired: u64,
+    /// States of each plant incarnation before the first one the recorder received (the
+    /// first `seq` seen, summed over incarnations): the part of a session the recorder missed
+    /// at its start, because it attached to a running plant or fell behind at once.
+    #[serde(default)]
+    pub states_missed_at_start: u64,
     /// Plant incarnations seen (sessions).
     pub plant_incarnations: u64,
 }
