@@ -47,11 +47,51 @@ fn run_sh_runs_both_processes_and_prints_the_report() {
     assert_eq!(r["law"], "gpc");
     let cmdline = std::fs::read_to_string(out.join("cmdline")).expect("cmdline");
     assert!(cmdline.contains("--law\ngpc\n"), "{cmdline}");
-    for f in ["trace.csv", "report.txt", "plant.log", "controller.log"] {
+    for f in [
+        "trace.csv",
+        "report.txt",
+        "plant.log",
+        "controller.log",
+        "recorder.log",
+    ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
+    // the recorder ran by default, subscribed before the loop: every cycle is in run.mcap,
+    // with the run's settings as metadata, and its summary line is in run.sh's output
+    let rec = runtime::recording::read(&out.join("run.mcap")).expect("run.mcap");
+    assert!(rec.cut.is_none(), "{:?}", rec.cut);
+    assert_eq!(rec.states.len(), 20);
+    let c = rec.counters().unwrap().unwrap();
+    assert_eq!((c.states_lost, c.states_missed_at_start), (0, 0), "{c:?}");
+    assert!(
+        rec.metadata["pendulum.config"]["cmdline"].contains("--law\ngpc\n"),
+        "{:?}",
+        rec.metadata
+    );
+    assert!(
+        stderr.contains("run.sh: pendulum-observe record: 20 states"),
+        "{stderr}"
+    );
     let left = runtime::transport::leftover_files(&domain);
     assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
+    let _ = std::fs::remove_dir_all(&out);
+
+    // --no-record: no recorder, no run.mcap
+    let (domain, out) = scratch("runsh-norec");
+    let o = run_sh(&[
+        "--cycles",
+        "5",
+        "--period-ms",
+        "20",
+        "--no-record",
+        "--out",
+        out.to_str().unwrap(),
+        "--domain",
+        &domain,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("report.json").exists());
+    assert!(!out.join("run.mcap").exists() && !out.join("recorder.log").exists());
     let _ = std::fs::remove_dir_all(&out);
 }
 
