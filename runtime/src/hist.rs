@@ -343,29 +343,33 @@ pub fn hgrm_of(h: &Histogram<u64>) -> String {
         if percent != 100.0 {
             let _ = writeln!(
                 out,
-                "{:>12.3} {:>2.12} {:>10} {:>14.2}",
-                value,
-                q,
+                "{:>12} {:>2} {:>10} {:>14}",
+                java_fixed(value, 3),
+                java_fixed(q, 12),
                 total,
-                1.0 / (1.0 - q)
+                java_fixed(1.0 / (1.0 - q), 2)
             );
         } else {
-            let _ = writeln!(out, "{value:>12.3} {q:>2.12} {total:>10}");
+            let _ = writeln!(
+                out,
+                "{:>12} {:>2} {total:>10}",
+                java_fixed(value, 3),
+                java_fixed(q, 12)
+            );
         }
     }
     let (mean, sd, max) = if h.is_empty() {
         (0.0, 0.0, 0.0)
     } else {
-        (h.mean(), h.stdev(), h.max() as f64)
+        let (mean, sd) = java_mean_sd(h);
+        (mean, sd, h.max() as f64)
     };
+    let (mean, sd, max) = (java_fixed(mean, 3), java_fixed(sd, 3), java_fixed(max, 3));
     let sub_buckets = (2 * 10u64.pow(u32::from(h.sigfig()))).next_power_of_two();
+    let _ = writeln!(out, "#[Mean    = {mean:>12}, StdDeviation   = {sd:>12}]");
     let _ = writeln!(
         out,
-        "#[Mean    = {mean:>12.3}, StdDeviation   = {sd:>12.3}]"
-    );
-    let _ = writeln!(
-        out,
-        "#[Max     = {max:>12.3}, Total count    = {:>12}]",
+        "#[Max     = {max:>12}, Total count    = {:>12}]",
         h.len()
     );
     let _ = writeln!(
@@ -374,6 +378,91 @@ pub fn hgrm_of(h: &Histogram<u64>) -> String {
         h.buckets()
     );
     out
+}
+
+/// Mean and standard deviation of `h` as Java HdrHistogram's `getMean`/`getStdDeviation`
+/// compute them: the median-equivalent value of each recorded bucket times its count, summed
+/// in a double, divided by the total count once. (The Rust crate's `mean` divides every term
+/// by the count before summing, which differs in the third decimal of the `.hgrm` footer.)
+fn java_mean_sd(h: &Histogram<u64>) -> (f64, f64) {
+    let n = h.len() as f64;
+    let mut total = 0.0f64;
+    for v in h.iter_recorded() {
+        let m = h.median_equivalent(v.value_iterated_to());
+        total += (m * v.count_at_value()) as f64;
+    }
+    let mean = total / n;
+    let mut dev = 0.0f64;
+    for v in h.iter_recorded() {
+        let d = h.median_equivalent(v.value_iterated_to()) as f64 - mean;
+        dev += d * d * v.count_at_value() as f64;
+    }
+    (mean, (dev / n).sqrt())
+}
+
+/// `x` with `decimals` digits after the point, rounded as Java's `String.format("%.Nf")` (which
+/// the reference `HistogramLogProcessor` uses) rounds: the shortest decimal that reads back as
+/// `x`, then half up. Rust's `{:.N}` rounds the exact binary value instead, which differs on
+/// exact ties (0.9997802734375 → Java 0.999780273438, Rust 0.999780273437).
+fn java_fixed(x: f64, decimals: usize) -> String {
+    if !x.is_finite() {
+        return if x.is_nan() {
+            "NaN".to_string()
+        } else if x > 0.0 {
+            "Infinity".to_string()
+        } else {
+            "-Infinity".to_string()
+        };
+    }
+    let sci = format!("{:e}", x.abs());
+    let (mantissa, exp) = sci.split_once('e').expect("{:e} has an exponent");
+    let exp: i64 = exp.parse().expect("{:e}'s exponent is an integer");
+    let digits: Vec<u8> = mantissa
+        .bytes()
+        .filter(u8::is_ascii_digit)
+        .map(|b| b - b'0')
+        .collect();
+    // x = 0.d1d2d3… × 10^(exp + 1): keep the digits down to 10^-decimals
+    let keep = exp + 1 + decimals as i64;
+    let mut kept: Vec<u8> = (0..keep.max(0))
+        .map(|i| digits.get(i as usize).copied().unwrap_or(0))
+        .collect();
+    let next = if keep < 0 {
+        0
+    } else {
+        digits.get(keep as usize).copied().unwrap_or(0)
+    };
+    if next >= 5 {
+        let mut i = kept.len();
+        loop {
+            if i == 0 {
+                kept.insert(0, 1);
+                break;
+            }
+            i -= 1;
+            if kept[i] == 9 {
+                kept[i] = 0;
+            } else {
+                kept[i] += 1;
+                break;
+            }
+        }
+    }
+    while kept.len() <= decimals {
+        kept.insert(0, 0);
+    }
+    let (int, frac) = kept.split_at(kept.len() - decimals);
+    let text = |d: &[u8]| d.iter().map(|&d| char::from(b'0' + d)).collect::<String>();
+    let mut s = String::new();
+    if x.is_sign_negative() && kept.iter().any(|&d| d != 0) {
+        s.push('-');
+    }
+    s.push_str(&text(int));
+    if decimals > 0 {
+        s.push('.');
+        s.push_str(&text(frac));
+    }
+    s
 }
 
 /// The rows of the percentile distribution (`.hgrm`) of `h`, as the reference implementation
@@ -511,6 +600,23 @@ pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn java_fixed_rounds_the_shortest_decimal_half_up_as_java_does() {
+        assert_eq!(java_fixed(0.9997802734375, 12), "0.999780273438");
+        assert_eq!(java_fixed(0.5, 12), "0.500000000000");
+        assert_eq!(java_fixed(1.0, 12), "1.000000000000");
+        assert_eq!(java_fixed(4551.111, 2), "4551.11");
+        assert_eq!(java_fixed(0.125, 2), "0.13");
+        assert_eq!(java_fixed(9.995, 2), "10.00");
+        assert_eq!(java_fixed(15863.0, 3), "15863.000");
+        assert_eq!(java_fixed(0.0, 3), "0.000");
+        assert_eq!(java_fixed(0.0004, 3), "0.000");
+        assert_eq!(java_fixed(0.0005, 3), "0.001");
+        assert_eq!(java_fixed(-2.5, 0), "-3");
+        assert_eq!(java_fixed(123456789.0, 0), "123456789");
+        assert_eq!(java_fixed(f64::INFINITY, 2), "Infinity");
+    }
 
     #[test]
     fn a_one_metric_hlog_is_untagged_and_its_header_names_the_unit() {
