@@ -109,12 +109,18 @@ pub fn timer_overhead(samples: usize) -> TimerOverhead {
 /// CPU time consumed by the calling thread so far (`CLOCK_THREAD_CPUTIME_ID`), in ns. Used to
 /// report a loop's CPU share: (cpu_end − cpu_start) / (wall_end − wall_start).
 pub fn thread_cpu_ns() -> u64 {
+    clock_ns(libc::CLOCK_THREAD_CPUTIME_ID)
+}
+
+/// `clock_gettime(id)` in ns (saturating), 0 if the clock cannot be read.
+fn clock_ns(id: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux supports.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    // SAFETY: `ts` is a valid, writable timespec; `id` is one of the constant clocks above,
+    // all supported on Linux.
+    let rc = unsafe { libc::clock_gettime(id, &mut ts) };
     if rc != 0 {
         return 0;
     }
@@ -126,18 +132,7 @@ pub fn thread_cpu_ns() -> u64 {
 /// Current `CLOCK_REALTIME` (Unix time) in nanoseconds. Only for labelling (e.g. the MCAP
 /// recording's time axis); never for a measured interval. 0 if the clock cannot be read.
 pub fn realtime_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_REALTIME is always supported on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    (ts.tv_sec as u64)
-        .saturating_mul(1_000_000_000)
-        .saturating_add(ts.tv_nsec as u64)
+    clock_ns(libc::CLOCK_REALTIME)
 }
 
 /// The current wall-clock time as the results files store it (`start_time`, `end_time`):

@@ -116,6 +116,32 @@ fn open_event(
         })
 }
 
+/// The domain's configuration and a node named `node_name` in it, after the squatting check;
+/// then what dead (e.g. SIGKILLed) processes of the domain left behind is removed, before any
+/// service is opened, and counted.
+pub(super) fn named_node(
+    domain: &str,
+    node_name: &str,
+) -> Result<(Config, Node<ipc::Service>, CleanupReport), TransportError> {
+    let config = domain_config(domain)?;
+    check_not_squatted(domain)?;
+    let name = NodeName::new(node_name).map_err(|source| TransportError::NodeName {
+        domain: domain.to_string(),
+        node: node_name.to_string(),
+        source,
+    })?;
+    let node = create_node_with(domain, &config, Some(&name), |e| {
+        port_error(
+            domain,
+            node_name,
+            &format!("creating the {node_name}'s node"),
+            &e,
+        )
+    })?;
+    let cleanup = CleanupReport::of(&node);
+    Ok((config, node, cleanup))
+}
+
 impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
     pub(super) fn new(
         domain: &str,
@@ -123,25 +149,7 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
         tx: &'static str,
         rx: &'static str,
     ) -> Result<Self, TransportError> {
-        let config = domain_config(domain)?;
-        check_not_squatted(domain)?;
-        let name = NodeName::new(node_name).map_err(|source| TransportError::NodeName {
-            domain: domain.to_string(),
-            node: node_name.to_string(),
-            source,
-        })?;
-        let node = create_node_with(domain, &config, Some(&name), |e| {
-            port_error(
-                domain,
-                node_name,
-                &format!("creating the {node_name}'s node"),
-                &e,
-            )
-        })?;
-
-        // Remove what a dead (e.g. SIGKILLed) process of this domain left behind, before the
-        // services are opened, and count it.
-        let startup_cleanup = CleanupReport::of(&node);
+        let (config, node, startup_cleanup) = named_node(domain, node_name)?;
 
         install_termination_handler()?;
 

@@ -31,13 +31,10 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe;
 
-use super::endpoint::open_pubsub;
+use super::endpoint::{named_node, open_pubsub};
 use super::error::port_error;
-use super::node::{create_node_with, remove_domain_segment_if_unused};
-use super::{
-    BUFFER, CleanupReport, STATE_SERVICE, TORQUE_SERVICE, TransportError, check_not_squatted,
-    domain_config,
-};
+use super::node::remove_domain_segment_if_unused;
+use super::{BUFFER, CleanupReport, STATE_SERVICE, TORQUE_SERVICE, TransportError};
 
 /// The iceoryx2 objects of a tap; field order is drop order (ports, services, node).
 struct TapLink {
@@ -70,22 +67,7 @@ impl Tap {
     /// (open-or-create with the loop's own settings, so the tap may start before the loop).
     /// Removes dead nodes of the domain first, as the processes do.
     pub fn new(domain: &str, node_name: &str) -> Result<Self, TransportError> {
-        let config = domain_config(domain)?;
-        check_not_squatted(domain)?;
-        let name = NodeName::new(node_name).map_err(|source| TransportError::NodeName {
-            domain: domain.to_string(),
-            node: node_name.to_string(),
-            source,
-        })?;
-        let node = create_node_with(domain, &config, Some(&name), |e| {
-            port_error(
-                domain,
-                node_name,
-                &format!("creating the {node_name}'s node"),
-                &e,
-            )
-        })?;
-        let startup_cleanup = CleanupReport::of(&node);
+        let (config, node, startup_cleanup) = named_node(domain, node_name)?;
         let state_pubsub = open_pubsub::<StateSample>(&node, STATE_SERVICE, domain)?;
         let torque_pubsub = open_pubsub::<TorqueSample>(&node, TORQUE_SERVICE, domain)?;
         let failed = |service: &str| {
