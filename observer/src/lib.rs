@@ -31,7 +31,8 @@ pub enum Command {
     /// ROS 2 tools) until SIGINT/SIGTERM or until the pair has left.
     Record(record::RecordCmd),
     /// Show a running domain live: θ, r and u, the counters and the latency percentiles of
-    /// the last seconds (q or Ctrl-C leaves; the pair is not disturbed).
+    /// the last seconds (q, Esc or Ctrl-C leaves). Read-only: attaching (and leaving) costs
+    /// each of the two publishers one connection update on its next send, nothing more.
     Monitor(monitor::MonitorCmd),
 }
 

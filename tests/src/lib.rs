@@ -33,6 +33,22 @@ pub fn binaries() -> &'static (PathBuf, PathBuf) {
     })
 }
 
+/// Path of `pendulum-observe` (the recorder and the live monitor), built once per test
+/// process with `cargo build --release -p observer`.
+pub fn observer_binary() -> &'static Path {
+    static BIN: OnceLock<PathBuf> = OnceLock::new();
+    BIN.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .current_dir(workspace_root())
+            .args(["build", "--release", "-q", "-p", "observer"])
+            .status()
+            .expect("running cargo build");
+        assert!(status.success(), "cargo build --release -p observer failed");
+        target_dir().join("release").join("pendulum-observe")
+    })
+}
+
 /// The workspace root (this crate lives in `<root>/tests`).
 pub fn workspace_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
