@@ -64,7 +64,9 @@
 //!   - `state→torque`: the state's publish → its torque's publish (the round trip short of
 //!     the torque's transport and the plant's wake-up);
 //!   - `|period error|`: |this state's publish − the previous state's − the period|, for
-//!     consecutive states of one plant (the plant's period jitter as seen on the wire).
+//!     consecutive states of one plant: the regularity of the states on the wire (the
+//!     plant's own `period_jitter_ns` histogram measures its wake-ups, which come earlier
+//!     and vary more).
 //!
 //!   The first four come from a torque and its own state (paired by sequence number); a
 //!   torque whose state the monitor lost has none.
