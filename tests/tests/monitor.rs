@@ -4,12 +4,14 @@
 //! - [`shows_a_live_pair_and_leaves_it_undisturbed`]: the pair runs 60 cycles at 50 ms; the
 //!   monitor attaches while it runs. Its screen shows the domain, θ, the counters with states
 //!   received and the latency table; once the pair has finished it says the pair left and
-//!   keeps the data; `q` ends it with status 0 and the terminal restored (the `stty` settings
-//!   before and after are the same). The pair ran all its cycles and never lost its
-//!   controller, a sample or a deadline, and no iceoryx2 file of the domain is left.
+//!   keeps the data; arrows and other keys do not end it, `q` does, with status 0 and the
+//!   terminal restored (the `stty` settings before and after are the same). The pair ran all
+//!   its cycles and never lost its controller, a sample or a deadline, and no iceoryx2 file
+//!   of the domain is left.
 //! - [`waits_for_the_pair_and_leaves_on_sigterm_or_after_wait_s`]: in an empty domain the
 //!   monitor says it waits for the pair; SIGTERM ends it with status 0, the terminal restored
-//!   and back on the normal screen; so do Esc and Ctrl-C (a key in raw mode); with
+//!   and back on the normal screen; so do Esc and Ctrl-C (a key in raw mode); closing its
+//!   terminal (SIGHUP) ends it with its node removed from the domain; with
 //!   `--wait-s 1` it gives up with status 1, says why, and restores the terminal too.
 //! - [`bad_flags_and_no_terminal_are_usage_errors`]: no tmux needed.
 //!
@@ -115,6 +117,15 @@ impl Tmux {
 impl Drop for Tmux {
     fn drop(&mut self) {
         let _ = self.run(&["kill-server"]);
+        // tmux leaves its socket file behind: $TMUX_TMPDIR (or /tmp)/tmux-<uid>/<socket>
+        let dir = std::env::var_os("TMUX_TMPDIR").unwrap_or_else(|| "/tmp".into());
+        // SAFETY: getuid has no preconditions.
+        let uid = unsafe { libc::getuid() };
+        let _ = std::fs::remove_file(
+            Path::new(&dir)
+                .join(format!("tmux-{uid}"))
+                .join(&self.socket),
+        );
     }
 }
 
@@ -151,7 +162,7 @@ echo "monitor exited: rc=$rc tty=$t"
         args = args.join(" "),
         err = dir.join("monitor.err").display(),
         result = result.display(),
-        linger = if linger { "sleep 600" } else { "" },
+        linger = if linger { "exec sleep 600" } else { "" },
     );
     std::fs::write(&script, text).expect("writing the script");
     (script, result)
@@ -175,6 +186,7 @@ fn shows_a_live_pair_and_leaves_it_undisturbed() {
     const TEST: &str = "monitor live";
     let (domain, out) = scratch("monitor");
     let Some(tmux) = Tmux::new(TEST, &domain) else {
+        let _ = std::fs::remove_dir_all(&out);
         return;
     };
     let mon = out.join("mon");
@@ -259,6 +271,16 @@ fn shows_a_live_pair_and_leaves_it_undisturbed() {
     );
     assert!(after.contains("state latency"), "{after}");
 
+    // other keys (escape sequences) do not leave
+    for key in ["Up", "Left", "F5", "a"] {
+        tmux.send_keys("live", key);
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert!(
+        tmux.alive("live") && !result.exists(),
+        "{TEST}: an arrow, F5 or a ended the monitor"
+    );
+
     // q leaves: the session ends, status 0, the terminal as it was
     tmux.send_keys("live", "q");
     assert!(
@@ -278,6 +300,16 @@ fn shows_a_live_pair_and_leaves_it_undisturbed() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// True while process `pid` exists and is not a zombie.
+fn running(pid: i32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|st| {
+        // "pid (comm) S ...": the state follows the last ')'
+        st.rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X")
+    })
+}
+
 /// The monitor's process: the child of the pane's shell.
 fn monitor_pid(tmux: &Tmux, session: &str) -> Option<i32> {
     let sh: i32 = tmux.display(session, "#{pane_pid}").parse().ok()?;
@@ -290,6 +322,7 @@ fn waits_for_the_pair_and_leaves_on_sigterm_or_after_wait_s() {
     const TEST: &str = "monitor waiting";
     let (domain, out) = scratch("monitor-wait");
     let Some(tmux) = Tmux::new(TEST, &domain) else {
+        let _ = std::fs::remove_dir_all(&out);
         return;
     };
     let (script, result) = monitor_script(&out, &["--domain", &domain, "--wait-s", "0"], true);
@@ -342,6 +375,38 @@ fn waits_for_the_pair_and_leaves_on_sigterm_or_after_wait_s() {
         );
         assert_eq!(read(&result).trim(), "rc=0 tty=restored", "{key}");
     }
+
+    // a closed terminal (tmux kill-session: SIGHUP) ends it too, its node removed
+    let dir = out.join("hup");
+    std::fs::create_dir_all(&dir).unwrap();
+    // the monitor is the pane's process itself (exec), so that tmux reaps it
+    let script = dir.join("monitor.sh");
+    std::fs::write(
+        &script,
+        format!(
+            "exec '{}' monitor --domain {domain} --wait-s 0 2>'{}'\n",
+            observer_binary().display(),
+            dir.join("monitor.err").display()
+        ),
+    )
+    .unwrap();
+    tmux.start("hup", &script);
+    let (screen, ok) = tmux.wait_screen("hup", Duration::from_secs(20), |s| s.contains(&waiting));
+    assert!(ok, "{TEST}: SIGHUP: not waiting:\n{screen}");
+    let pid: i32 = tmux
+        .display("hup", "#{pane_pid}")
+        .parse()
+        .expect("the pane's pid");
+    assert!(tmux.run(&["kill-session", "-t", "hup"]).status.success());
+    assert!(
+        wait_until(Duration::from_secs(10), || !running(pid)),
+        "{TEST}: the monitor (pid {pid}) outlived its terminal"
+    );
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(
+        left.is_empty(),
+        "{TEST}: after SIGHUP, iceoryx2 files left: {left:?}"
+    );
 
     // --wait-s 1 without a pair: status 1, one line saying why, the terminal restored
     let dir = out.join("give-up");

@@ -6,7 +6,9 @@
 //!
 //! It attaches to domain `D` (before, during or after the pair's run: it waits for the pair
 //! up to `--wait-s`), redraws every `--refresh-ms` and leaves on `q`, `Esc` or `Ctrl-C` (or
-//! SIGINT/SIGTERM), restoring the terminal on every exit path, a panic included. Leaving does
+//! SIGINT/SIGTERM, or SIGHUP when its terminal closes), restoring the terminal on every exit
+//! path, a panic included, and removing its node from the domain (only a SIGKILL leaves it;
+//! the next process in the domain removes a dead node). Leaving does
 //! not stop or disturb the pair; neither does the pair leaving stop the monitor: it says so
 //! and keeps the last data on screen until you quit.
 //!
@@ -74,19 +76,23 @@
 //! The figures are the monitor's view of the wire; the processes' own histograms
 //! (`plant.json`, `controller.json`, `report.json`) count every cycle and are the record.
 
+mod keys;
 mod model;
 mod store;
 mod view;
 
 use std::io::IsTerminal;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use ratatui::DefaultTerminal;
-use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 use runtime::cli::UsageError;
 use runtime::transport::{Tap, termination_requested};
+
+use keys::{Input, Keyboard};
 
 pub use model::{Counters, LATENCY_ROWS, Model, Snapshot};
 pub use store::{MAX_PER_SERIES, Series, Summary, envelope, summarize};
@@ -124,6 +130,12 @@ fn check_range(flag: &str, v: u64, lo: u64, hi: u64) -> Result<()> {
     Ok(())
 }
 
+/// What ends the loop besides a key (SIGINT, SIGTERM, SIGHUP), and SIGWINCH's flag.
+struct Flags {
+    stop: Box<dyn Fn() -> bool>,
+    resized: Arc<AtomicBool>,
+}
+
 /// Restores the terminal when dropped (every return and unwind; ratatui's panic hook
 /// restores it before the panic message too).
 struct TerminalGuard(DefaultTerminal);
@@ -153,17 +165,6 @@ impl std::fmt::Debug for TerminalGuard {
     }
 }
 
-/// True for the keys that leave: q, Esc, Ctrl-C (raw mode delivers Ctrl-C as a key).
-fn quits(ev: &Event) -> bool {
-    match ev {
-        Event::Key(k) if k.kind != KeyEventKind::Release => {
-            matches!(k.code, KeyCode::Char('q' | 'Q') | KeyCode::Esc)
-                || (k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL))
-        }
-        _ => false,
-    }
-}
-
 impl MonitorCmd {
     /// Checks every flag (before any shared memory is touched).
     pub fn check(&self) -> Result<()> {
@@ -185,15 +186,39 @@ impl MonitorCmd {
             .into());
         }
         runtime::transport::install_termination_handler()?;
+        // a closed terminal (SIGHUP) ends the monitor the same way, its node removed; a
+        // resized one (SIGWINCH) is redrawn at once
+        let (hangup, resized) = (
+            Arc::new(AtomicBool::new(false)),
+            Arc::new(AtomicBool::new(false)),
+        );
+        for (sig, flag) in [
+            (signal_hook::consts::SIGHUP, &hangup),
+            (signal_hook::consts::SIGWINCH, &resized),
+        ] {
+            signal_hook::flag::register(sig, Arc::clone(flag))
+                .context("installing the SIGHUP/SIGWINCH handlers")?;
+        }
+        let flags = Flags {
+            stop: Box::new(move || termination_requested() || hangup.load(Ordering::Relaxed)),
+            resized,
+        };
+        let mut keys = Keyboard::open().context("opening the terminal (/dev/tty) for the keys")?;
         let tap = Tap::new(&self.domain, "monitor")?;
         let mut term = TerminalGuard::new()?;
-        let result = self.watch(&tap, &mut term.0);
+        let result = self.watch(&tap, &mut term.0, &mut keys, &flags);
         drop(term);
         drop(tap);
         result
     }
 
-    fn watch(&self, tap: &Tap, term: &mut DefaultTerminal) -> Result<()> {
+    fn watch(
+        &self,
+        tap: &Tap,
+        term: &mut DefaultTerminal,
+        keys: &mut Keyboard,
+        flags: &Flags,
+    ) -> Result<()> {
         let mut model = Model::new(self.window_s * 1_000_000_000, MAX_PER_SERIES);
         let poll = Duration::from_millis(self.poll_ms);
         let refresh = Duration::from_millis(self.refresh_ms);
@@ -216,7 +241,7 @@ impl MonitorCmd {
             for t in &torques {
                 model.torque(t);
             }
-            if termination_requested() {
+            if (flags.stop)() {
                 return Ok(());
             }
             let now = Instant::now();
@@ -261,28 +286,26 @@ impl MonitorCmd {
                     presence,
                     refresh_ms: self.refresh_ms,
                 };
-                let size = term.size().context("reading the terminal's size")?;
-                let snap = model.snapshot(view_now, view::buckets(size.width));
-                term.draw(|f| view::draw(f, &header, &snap))
-                    .context("drawing")?;
+                let drawn = term.size().and_then(|size| {
+                    let snap = model.snapshot(view_now, view::buckets(size.width));
+                    term.draw(|f| view::draw(f, &header, &snap)).map(|_| ())
+                });
+                if let Err(e) = drawn {
+                    if (flags.stop)() {
+                        return Ok(()); // the terminal hung up
+                    }
+                    return Err(e).context("drawing");
+                }
                 next_draw = now + refresh;
             }
             // the poll interval doubles as the wait for a key
             let timeout = poll.min(next_draw.saturating_duration_since(Instant::now()));
-            if event::poll(timeout).context("reading the keyboard")? {
-                // every pending event, without waiting again
-                loop {
-                    let ev = event::read().context("reading the keyboard")?;
-                    if quits(&ev) {
-                        return Ok(());
-                    }
-                    if matches!(ev, Event::Resize(..)) {
-                        next_draw = Instant::now();
-                    }
-                    if !event::poll(Duration::ZERO).context("reading the keyboard")? {
-                        break;
-                    }
-                }
+            match keys.wait(timeout) {
+                Input::Quit | Input::Hangup => return Ok(()),
+                Input::Nothing => {}
+            }
+            if flags.resized.swap(false, Ordering::Relaxed) {
+                next_draw = Instant::now();
             }
         }
     }
