@@ -131,21 +131,6 @@ pub fn spawn_pair_wrapped(
     (p, c)
 }
 
-/// Path of `pendulum-observe` (the recorder and monitor), built once per test process.
-pub fn observer_bin() -> &'static PathBuf {
-    static BIN: OnceLock<PathBuf> = OnceLock::new();
-    BIN.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .current_dir(workspace_root())
-            .args(["build", "--release", "-q", "-p", "observer"])
-            .status()
-            .expect("running cargo build");
-        assert!(status.success(), "cargo build --release -p observer failed");
-        target_dir().join("release").join("pendulum-observe")
-    })
-}
-
 /// Starts `pendulum-observe record --domain DOMAIN --out OUT/run.mcap --run-dir OUT` with
 /// `extra` flags, as scripts/run.sh does, and returns once it is subscribed (its file exists).
 pub fn start_recorder(domain: &str, out: &Path, extra: &[&str]) -> Child {
@@ -153,7 +138,7 @@ pub fn start_recorder(domain: &str, out: &Path, extra: &[&str]) -> Child {
     let _ = binaries();
     let file = out.join("run.mcap");
     let _ = std::fs::remove_file(&file);
-    let mut child = Command::new(observer_bin())
+    let mut child = Command::new(observer_binary())
         .args(["record", "--domain", domain, "--out"])
         .arg(&file)
         .arg("--run-dir")

@@ -209,7 +209,7 @@ fn a_killed_recorder_never_disturbs_the_loop_and_leaves_a_readable_file() {
 
 #[test]
 fn bad_recorder_flags_get_one_line_and_exit_2_before_any_shared_memory() {
-    let bin = integration_tests::observer_bin();
+    let bin = integration_tests::observer_binary();
     for (args, needle) in [
         (
             vec!["--domain", "bad domain!", "--out", "/tmp/x.mcap"],
