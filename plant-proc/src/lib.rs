@@ -597,12 +597,12 @@ impl PlantLoop {
         Ok(CycleEnd::Done)
     }
 
-    /// Sends a rehearsal for cycle `k`, waits (polling) for its echo until `due`, then polls
-    /// until `due` so that the real state is published at the scheduled instant.
-    fn rehearse(&mut self, k: u64, due: u64) -> Result<()> {
+    /// A rehearsal state for cycle `k` (the plant's current state, flagged
+    /// [`common::wire::FLAG_REHEARSAL`]).
+    fn rehearsal_state(&self, k: u64) -> StateSample {
         let x = self.plant.state();
         let params = *self.plant.params();
-        let r = StateSample {
+        StateSample {
             seq: k,
             publish_ns: now_ns(),
             period_ns: self.cfg.period_ns,
@@ -616,7 +616,13 @@ impl PlantLoop {
             layout_version: WIRE_VERSION,
             flags: common::wire::FLAG_REHEARSAL,
             _reserved: 0,
-        };
+        }
+    }
+
+    /// Sends a rehearsal for cycle `k`, waits (polling) for its echo until `due`, then polls
+    /// until `due` so that the real state is published at the scheduled instant.
+    fn rehearse(&mut self, k: u64, due: u64) -> Result<()> {
+        let r = self.rehearsal_state(k);
         self.ports.publish_state(&r)?;
         self.ports.prepare_publish()?;
         self.counters.rehearsals += 1;
@@ -778,11 +784,48 @@ pub fn trace_csv(rows: &[TraceRow]) -> String {
     s
 }
 
+/// How often the plant repeats its hello (a rehearsal of cycle 0) to a controller behind a
+/// bridge ([`PlantLoop`]'s `wait_for_peer`).
+pub const HELLO_INTERVAL: Duration = Duration::from_millis(20);
+
 impl runtime::lifecycle::RtLoop for PlantLoop {
     type End = bool;
 
+    /// The controller's ports, and, when no controller node is alive in this domain on this
+    /// host, its answer: through a bridge (iceoryx2's zenoh tunnel, docs/TWO_HOSTS.md) the
+    /// ports the services count are the bridge's, which exist before (and without) a
+    /// controller at the other end, so the plant sends a rehearsal of cycle 0 every
+    /// [`HELLO_INTERVAL`] until one is echoed for this incarnation.
     fn wait_for_peer(&self, timeout: Duration, stop: &dyn Fn() -> bool) -> Result<bool> {
-        Ok(self.ports.wait_for_peer(timeout, stop)?)
+        let start = std::time::Instant::now();
+        if !self.ports.wait_for_peer(timeout, stop)? {
+            return Ok(false);
+        }
+        let local = runtime::transport::live_nodes(self.ports.domain())?
+            .iter()
+            .any(|(name, _)| name == "controller");
+        if local {
+            return Ok(true);
+        }
+        loop {
+            self.ports.publish_state(&self.rehearsal_state(0))?;
+            let until = now_ns() + HELLO_INTERVAL.as_nanos() as u64;
+            while now_ns() < until {
+                while let Some(t) = self.ports.try_recv_torque()? {
+                    if t.is_rehearsal() && t.session == self.cfg.incarnation {
+                        return Ok(true);
+                    }
+                }
+                let left = Duration::from_nanos(until.saturating_sub(now_ns()));
+                self.ports.wait_torque_event(left)?;
+                if stop() || self.ports.termination_requested() {
+                    return Ok(false);
+                }
+            }
+            if start.elapsed() >= timeout {
+                return Ok(false);
+            }
+        }
     }
 
     fn watch_peer(&mut self, events: Arc<runtime::liveness::PeerEvents>) {

@@ -226,8 +226,15 @@ fn domains_are_isolated_and_events_work_in_process() {
     }
     assert!(ctrl.try_recv_state().unwrap().is_none());
 
-    // A second controller cannot publish torque (max_publishers(1)).
-    assert!(ControllerPorts::new(&a).is_err());
+    // A second controller is refused by name (the services would admit a second writer).
+    let e = ControllerPorts::new(&a).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        format!(
+            "another controller already runs in domain {a} (pid {}): stop it first, or give this one another --domain",
+            std::process::id()
+        )
+    );
 
     drop((plant, ctrl, other));
     assert_eq!(leftover_files(&a), Vec::<PathBuf>::new());

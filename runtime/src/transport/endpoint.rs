@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::wire::{StateSample, TorqueSample};
 use iceoryx2::config::Config;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -20,7 +21,7 @@ use iceoryx2::service::port_factory::{event, publish_subscribe};
 use super::error::port_error;
 use super::node::{create_node_with, remove_domain_segment_if_unused};
 use super::{
-    BUFFER, CleanupReport, MAX_LISTENERS, MAX_NODES, MAX_SUBSCRIBERS, TransportError,
+    BUFFER, CleanupReport, MAX_LISTENERS, MAX_NODES, MAX_SUBSCRIBERS, MAX_WRITERS, TransportError,
     check_not_squatted, domain_config, install_termination_handler, termination_requested,
 };
 
@@ -85,7 +86,7 @@ pub(super) fn open_pubsub<T: Payload>(
 ) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, TransportError> {
     node.service_builder(&service_name(domain, name)?)
         .publish_subscribe::<T>()
-        .max_publishers(1)
+        .max_publishers(MAX_WRITERS)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .history_size(0)
@@ -102,7 +103,7 @@ fn open_event(
 ) -> Result<event::PortFactory<ipc::Service>, TransportError> {
     node.service_builder(&service_name(domain, name)?)
         .event()
-        .max_notifiers(1)
+        .max_notifiers(MAX_WRITERS)
         .max_listeners(MAX_LISTENERS)
         .max_nodes(MAX_NODES)
         .open_or_create()
@@ -114,6 +115,40 @@ fn open_event(
                 &e,
             )
         })
+}
+
+/// Refuses (naming their pids) other live nodes of the domain called `node_name`.
+fn refuse_a_second(
+    node: &Node<ipc::Service>,
+    domain: &str,
+    node_name: &str,
+) -> Result<(), TransportError> {
+    let mut pids = Vec::new();
+    Node::<ipc::Service>::list(node.config(), |state| {
+        if let NodeState::Alive(view) = &state
+            && view.id() != node.id()
+            && view
+                .details()
+                .as_ref()
+                .is_some_and(|d| d.name().as_str() == node_name)
+        {
+            pids.push(view.id().pid::<ipc::Service>().map_or(-1, |p| p.value()));
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|source| TransportError::ListNodes {
+        domain: domain.to_string(),
+        source,
+    })?;
+    if pids.is_empty() {
+        Ok(())
+    } else {
+        Err(TransportError::AlreadyRunning {
+            domain: domain.to_string(),
+            node: node_name.to_string(),
+            pids,
+        })
+    }
 }
 
 impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
@@ -142,6 +177,11 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
         // Remove what a dead (e.g. SIGKILLed) process of this domain left behind, before the
         // services are opened, and count it.
         let startup_cleanup = CleanupReport::of(&node);
+
+        // One plant and one controller per domain: the services admit a second writer (a
+        // bridge's port), so a second process of this name is refused here, by name. Checked
+        // after this node is registered: of two starting at once, at least one sees the other.
+        refuse_a_second(&node, domain, node_name)?;
 
         install_termination_handler()?;
 

@@ -124,6 +124,21 @@ pub enum TransportError {
         /// `"<node name> (pid <pid>)"` of each live node.
         users: Vec<String>,
     },
+    /// A live process of the domain already has a node of this process's name (`"plant"` or
+    /// `"controller"`): one of each per domain. Checked explicitly at start-up, because the
+    /// services allow a second writer (the zenoh tunnel's port, docs/TWO_HOSTS.md).
+    #[error(
+        "another {node} already runs in domain {domain} ({}): stop it first, or give this one another --domain",
+        pids.iter().map(|p| format!("pid {p}")).collect::<Vec<_>>().join(", ")
+    )]
+    AlreadyRunning {
+        /// The domain.
+        domain: String,
+        /// `"plant"` or `"controller"`.
+        node: String,
+        /// The process ids of the other live nodes of that name.
+        pids: Vec<i32>,
+    },
     /// A file of the domain belongs to another user ([`super::check_not_squatted`]).
     #[error(
         "domain {domain}: {} belongs to {}, not to this user: another user holds this domain (or planted the file); choose another --domain",
@@ -410,5 +425,18 @@ mod tests {
             "{s}"
         );
         assert!(s.contains("uid 0"), "{s}");
+    }
+
+    #[test]
+    fn a_second_process_of_a_name_is_refused_with_the_pids() {
+        let e = TransportError::AlreadyRunning {
+            domain: "d".into(),
+            node: "controller".into(),
+            pids: vec![7],
+        };
+        assert_eq!(
+            e.to_string(),
+            "another controller already runs in domain d (pid 7): stop it first, or give this one another --domain"
+        );
     }
 }

@@ -17,10 +17,13 @@
 //! | [`STATE_SERVICE`]  | publish-subscribe + event | [`StateSample`]       | plant       |
 //! | [`TORQUE_SERVICE`] | publish-subscribe + event | [`TorqueSample`]      | controller  |
 //!
-//! Pub-sub: `max_publishers(1)` (nobody else can inject samples), `max_subscribers(`
+//! Pub-sub: `max_publishers(`[`MAX_WRITERS`]`)` (the writing process and one bridge port, so
+//! that iceoryx2's zenoh tunnel can carry the service to another host; a second plant or
+//! controller is refused by node name at start-up, [`TransportError::AlreadyRunning`]),
+//! `max_subscribers(`
 //! [`MAX_SUBSCRIBERS`]`)`, `history_size(0)`, `subscriber_max_buffer_size(`[`BUFFER`]`)` with
 //! safe overflow (a publisher never blocks; a reader more than [`BUFFER`] samples behind loses
-//! the oldest, which shows as a sequence gap). Event: `max_notifiers(1)`. Both sides use
+//! the oldest, which shows as a sequence gap). Event: `max_notifiers(`[`MAX_WRITERS`]`)`. Both sides use
 //! `open_or_create` with identical settings, so either process may start first.
 //!
 //! # Hot path
@@ -101,6 +104,11 @@ pub const TORQUE_SERVICE: &str = "pendulum/torque";
 /// Sized for the hypervisor's vCPU pauses (up to ~23 ms seen on the VM this was measured on) at a 1 ms
 /// period with a rehearsal per cycle (two samples per cycle): 128 samples = 64 ms.
 pub const BUFFER: usize = 128;
+/// Publishers per pub-sub service and notifiers per event service: the process that writes
+/// it, and one bridge port (the zenoh tunnel's, which both reads and writes every service it
+/// bridges; docs/TWO_HOSTS.md). A second plant or controller is refused by name at start-up
+/// ([`TransportError::AlreadyRunning`]), not by this limit.
+pub const MAX_WRITERS: usize = 2;
 /// Subscribers allowed per pub-sub service (the peer plus monitoring tools).
 pub const MAX_SUBSCRIBERS: usize = 4;
 /// Listeners allowed per event service.
