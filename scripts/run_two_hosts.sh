@@ -1,0 +1,252 @@
+#!/usr/bin/env bash
+# pendulum-rt: the plant and the controller on two simulated hosts, joined by iceoryx2's zenoh
+# tunnel (iox2-link-tunnel-zenoh 0.10), and the merged report (docs/TWO_HOSTS.md).
+#
+#   sudo scripts/run_two_hosts.sh [--law L] [--cycles N] [--period-ms P] [--out DIR]
+#                                 [--netem "ARGS"] [--tunnel PATH] [--tunnel-poll MS]
+#                                 [--no-reactive] [--port N] [other flags passed through]
+#
+# Host A runs plant-proc and a tunnel, host B controller-proc and a tunnel. Each host is its
+# own mount namespace with a private /dev/shm and /tmp (no shared memory can leak between
+# them); both are inside one private network namespace created here, where the tunnels talk
+# zenoh over TCP on that namespace's loopback only (A listens on tcp/127.0.0.1:PORT, B
+# connects; multicast and gossip scouting off). --netem "ARGS" (e.g. "delay 5ms 1ms") runs
+# `tc qdisc add dev lo root netem ARGS` in that namespace: on the loopback every packet
+# crosses it once, so both directions get it (a round trip gets it twice).
+# Defaults: --law ppid --period-ms 100 --cycles 100 --out runs/<UTC time>-two-hosts-<pid>
+# (DIR must not be under /tmp or /dev/shm, which are private to each host), the tunnels
+# `--reactive --poll MS --listener <the service their process writes>` (--tunnel-poll,
+# default 10; --no-reactive: polling alone), the tunnel binary from --tunnel, else
+# $IOX2_LINK_TUNNEL_ZENOH, else iox2-link-tunnel-zenoh on PATH.
+# Flags that run.sh passes to one process or both are passed the same way (--model,
+# --scenario, --plant, --wake, --domain, --priority, --controller-loss-ms, ...). Nothing is
+# pinned: both hosts share this machine's CPUs. The plant's rehearsal is off (--rehearsal-us 0)
+# unless given: across the tunnel its echo never comes back before the real state (the tunnel
+# carries both in one batch and the controller answers the real one), so it only costs.
+# DIR gets what a local run writes (plant.json, controller.json, trace.csv, report.txt,
+# report.json, histograms) plus plant.log, controller.log, tunnel-A.log, tunnel-B.log, and
+# link.txt (the netem line, a ping of the link before the run, tc's qdisc counters after).
+# Everything is torn down on every exit path (both hosts' processes, the network namespace).
+# Needs root (ip netns, unshare --mount, mount, tc); without it: one line and exit status 2.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+cd "$here"
+me=run_two_hosts.sh
+
+law=ppid cycles=100 period=100 out="" netem="" tunnel="" poll=10 reactive=1 port=7447
+domain="two-$$-$(od -An -N3 -tx1 /dev/urandom | tr -d ' \n')"
+plant_args=() ctrl_args=() both_args=()
+# the same split as run.sh
+plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --torque-spin-us --rehearsal-us --start-delay-ms --progress-s --controller-loss-ms --on-loss --ramp-ms --torque-limit --plant "
+plant_bool_flags=" --no-probe "
+both_value_flags=" --omega0 --priority --capacity --peer-timeout-s --cpu-dma-latency-us --config --model "
+both_bool_flags=" --no-mlock "
+ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "
+
+usage() { sed -n '2,/^set -euo/p' "$0" | grep '^#' | sed 's/^# \{0,1\}//'; }
+need() { [ $# -ge 2 ] || { echo "$me: error: $1 needs a value" >&2; exit 2; }; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    -h|--help) usage; exit 0 ;;
+    --law) need "$@"; law=$2; shift 2 ;;
+    --cycles) need "$@"; cycles=$2; shift 2 ;;
+    --period-ms) need "$@"; period=$2; shift 2 ;;
+    --out) need "$@"; out=$2; shift 2 ;;
+    --netem) need "$@"; netem=$2; shift 2 ;;
+    --tunnel) need "$@"; tunnel=$2; shift 2 ;;
+    --tunnel-poll) need "$@"; poll=$2; shift 2 ;;
+    --no-reactive) reactive=0; shift ;;
+    --port) need "$@"; port=$2; shift 2 ;;
+    --domain) need "$@"; domain=$2; shift 2 ;;
+    --*=*) flag=${1%%=*}; val=${1#*=}; set -- "$flag" "$val" "${@:2}" ;;
+    --*)
+      flag=$1
+      if [[ "$plant_bool_flags" == *" $flag "* ]]; then plant_args+=("$flag"); shift
+      elif [[ "$both_bool_flags" == *" $flag "* ]]; then both_args+=("$flag"); shift
+      elif [[ "$ctrl_bool_flags" == *" $flag "* ]]; then ctrl_args+=("$flag"); shift
+      else
+        need "$@"
+        if [[ "$plant_value_flags" == *" $flag "* ]]; then plant_args+=("$flag" "$2")
+        elif [[ "$both_value_flags" == *" $flag "* ]]; then both_args+=("$flag" "$2")
+        else ctrl_args+=("$flag" "$2"); fi
+        shift 2
+      fi ;;
+    *) echo "$me: error: unexpected argument '$1' (flags start with --; see --help)" >&2; exit 2 ;;
+  esac
+done
+
+if [ "$(id -u)" != 0 ]; then
+  echo "$me: error: needs root (ip netns, unshare --mount, mount, tc): run it with sudo" >&2
+  exit 2
+fi
+for t in ip unshare mount; do
+  command -v "$t" >/dev/null 2>&1 || { echo "$me: error: $t is not installed (Debian: apt-get install iproute2 util-linux)" >&2; exit 2; }
+done
+[ -n "$tunnel" ] || tunnel=${IOX2_LINK_TUNNEL_ZENOH:-$(command -v iox2-link-tunnel-zenoh || true)}
+if [ -z "$tunnel" ] || [ ! -x "$tunnel" ]; then
+  echo "$me: error: the tunnel binary iox2-link-tunnel-zenoh was not found (--tunnel PATH, or cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0)" >&2
+  exit 2
+fi
+tunnel=$(realpath "$tunnel")
+[[ "$poll" =~ ^[0-9]+$ ]] && [ "$poll" -gt 0 ] || { echo "$me: error: --tunnel-poll $poll: must be a whole number of ms > 0" >&2; exit 2; }
+[[ "$port" =~ ^[0-9]+$ ]] && [ "$port" -gt 0 ] && [ "$port" -lt 65536 ] || { echo "$me: error: --port $port: not a TCP port" >&2; exit 2; }
+if [ -n "$netem" ] && ! command -v tc >/dev/null 2>&1; then
+  echo "$me: error: --netem needs tc (Debian: apt-get install iproute2)" >&2; exit 2
+fi
+
+echo "$me: building (release) ..." >&2
+cargo build --release -q -p plant-proc -p controller-proc
+bin="${CARGO_TARGET_DIR:-$here/target}/release"
+bin=$(realpath "$bin")
+
+[ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-two-hosts-$$"
+mkdir -p "$out"
+out=$(realpath "$out")
+case "$out/" in
+  /tmp/*|/dev/shm/*) echo "$me: error: --out $out: /tmp and /dev/shm are private to each host here; choose a directory elsewhere (e.g. under the repository or /var/tmp)" >&2; exit 2 ;;
+esac
+
+common=(--period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out" ${both_args[@]+"${both_args[@]}"})
+[[ " ${plant_args[*]-} " == *" --rehearsal-us "* ]] || plant_args+=(--rehearsal-us 0)
+plant_cmd=("$bin/plant-proc" "${common[@]}" ${plant_args[@]+"${plant_args[@]}"})
+ctrl_cmd=("$bin/controller-proc" run "${common[@]}" --law "$law" ${ctrl_args[@]+"${ctrl_args[@]}"})
+"${plant_cmd[@]}" --check || exit 2
+"${ctrl_cmd[@]}" --check || exit 2
+
+# the hosts' configuration: zenoh endpoints, and iceoryx2's config for each tunnel, read from
+# ./config/iceoryx2.toml in its working directory (iceoryx2 0.10 has no variable for it)
+work="$out/two-hosts"
+rm -rf "$work"
+mkdir -p "$work/A/config" "$work/B/config"
+scouting='scouting: { multicast: { enabled: false }, gossip: { enabled: false } }'
+echo "{ mode: \"peer\", listen: { endpoints: [\"tcp/127.0.0.1:$port\"] }, $scouting }" >"$work/A/zenoh.json5"
+echo "{ mode: \"peer\", connect: { endpoints: [\"tcp/127.0.0.1:$port\"] }, $scouting }" >"$work/B/zenoh.json5"
+# The processes build their iceoryx2 config in code (runtime/src/transport/config.rs): root
+# path = their private directory (/tmp/pendulum-rt-<euid>/ without XDG_RUNTIME_DIR), prefix
+# iox2.<domain>.; the tunnel must use the same two. The defaults are what the tunnel creates a
+# mirror service with (a service the other host offers): at least what the processes ask for
+# (runtime/src/transport/mod.rs: BUFFER, MAX_WRITERS, MAX_SUBSCRIBERS, MAX_LISTENERS,
+# MAX_NODES), or the process's open fails with an Incompatible... error.
+for h in A B; do
+  cat >"$work/$h/config/iceoryx2.toml" <<EOF
+[global]
+root-path = "/tmp/pendulum-rt-0/"
+prefix = "iox2.$domain."
+
+[defaults.publish-subscribe]
+max-publishers = 2
+max-subscribers = 4
+max-nodes = 8
+subscriber-max-buffer-size = 128
+publisher-history-size = 0
+enable-safe-overflow = true
+
+[defaults.event]
+max-notifiers = 2
+max-listeners = 4
+max-nodes = 8
+EOF
+done
+
+tunnel_flags=(--poll "$poll")
+[ "$reactive" = 0 ] || tunnel_flags+=(--reactive)
+
+# One host: private /dev/shm and /tmp, its tunnel in the background (woken by its process's
+# writes with --listener), then its process in the foreground; the tunnel ends with it.
+# $1 = A|B, $2 = the event service the process writes, $3 = its log, then the command.
+host_script='
+set -u
+h=$1 wake=$2 log=$3; shift 3
+mount -t tmpfs -o mode=1777 tmpfs /dev/shm
+mount -t tmpfs -o mode=1777 tmpfs /tmp
+mkdir -m 700 /tmp/pendulum-rt-0
+unset XDG_RUNTIME_DIR
+extra=()
+[ "$REACTIVE" = 0 ] || extra=(--listener "$wake")
+(cd "$WORK/$h" && exec "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
+tp=$!
+"$@" 2>"$log" &
+pp=$!
+trap "kill -TERM $pp 2>/dev/null" INT TERM
+rc=0
+while :; do wait $pp && { rc=0; break; } || rc=$?; kill -0 $pp 2>/dev/null || break; done
+kill -TERM $tp 2>/dev/null; wait $tp 2>/dev/null
+exit $rc
+'
+
+ns="pendulum-$domain"
+ns=${ns:0:60}
+pids=()
+teardown() {
+  local p
+  # what is left in the namespace (our hosts' processes only: the namespace is ours)
+  if ip netns list 2>/dev/null | grep -q "^$ns\b"; then
+    for p in $(ip netns pids "$ns" 2>/dev/null); do kill -TERM "$p" 2>/dev/null || true; done
+    sleep 0.3
+    for p in $(ip netns pids "$ns" 2>/dev/null); do kill -KILL "$p" 2>/dev/null || true; done
+    ip netns del "$ns" 2>/dev/null || true
+  fi
+}
+trap teardown EXIT
+interrupted=0
+stop() {
+  interrupted=1
+  echo "$me: stopping both hosts ..." >&2
+  for p in ${pids[@]+"${pids[@]}"}; do kill -TERM "$p" 2>/dev/null || true; done
+}
+trap stop INT TERM
+
+ip netns add "$ns"
+ip -n "$ns" link set lo up
+{
+  echo "netem: ${netem:-none}"
+  echo "tunnel: $tunnel ${tunnel_flags[*]} (reactive=$reactive)"
+  echo "zenoh: tcp/127.0.0.1:$port on the loopback of network namespace $ns"
+} >"$out/link.txt"
+if [ -n "$netem" ]; then
+  # shellcheck disable=SC2086 # ARGS are tc's words
+  if ! err=$(ip netns exec "$ns" tc qdisc add dev lo root netem $netem 2>&1); then
+    echo "$me: error: --netem \"$netem\": tc qdisc add dev lo root netem failed: $err (a kernel without sch_netem, CONFIG_NET_SCH_NETEM, says \"qdisc kind is unknown\")" >&2
+    exit 2
+  fi
+fi
+if command -v ping >/dev/null 2>&1; then
+  ip netns exec "$ns" ping -n -q -c 20 -i 0.05 127.0.0.1 2>&1 | tail -n 2 >>"$out/link.txt" || true
+fi
+
+export WORK="$work" OUT="$out" TUNNEL="$tunnel" TUNNEL_FLAGS="${tunnel_flags[*]}" REACTIVE="$reactive"
+enter=(ip netns exec "$ns" unshare --mount --propagation private -- bash -c "$host_script" host)
+"${enter[@]}" A pendulum/state "$out/plant.log" "${plant_cmd[@]}" &
+a_pid=$!
+pids+=("$a_pid")
+"${enter[@]}" B pendulum/torque "$out/controller.log" "${ctrl_cmd[@]}" &
+b_pid=$!
+pids+=("$b_pid")
+
+rc=0 crc=0
+while :; do wait "$a_pid" && { rc=0; break; } || rc=$?; kill -0 "$a_pid" 2>/dev/null || break; done
+# the controller ends once it has answered its cycles; across the tunnel it cannot see the
+# plant leave (docs/TWO_HOSTS.md: the bridge's publisher stays): give it a moment, then ask it
+for _ in $(seq 30); do kill -0 "$b_pid" 2>/dev/null || break; sleep 0.1 || true; done
+kill -TERM "$b_pid" 2>/dev/null || true
+while :; do wait "$b_pid" && { crc=0; break; } || crc=$?; kill -0 "$b_pid" 2>/dev/null || break; done
+trap - INT TERM
+if [ -n "$netem" ]; then
+  { echo "tc -s qdisc show dev lo:"; ip netns exec "$ns" tc -s qdisc show dev lo; } >>"$out/link.txt" 2>&1 || true
+fi
+teardown
+
+sed 's/^/plant: /' "$out/plant.log" | tail -n 5 >&2 || true
+sed 's/^/controller: /' "$out/controller.log" | tail -n 3 >&2 || true
+if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then
+  "$bin/controller-proc" report --out "$out"
+fi
+echo "results: $out"
+if [ "$interrupted" -eq 1 ]; then
+  echo "$me: interrupted; the results above are of the cycles that ran" >&2
+  exit 130
+fi
+if [ "$rc" -ne 0 ] || [ "$crc" -ne 0 ]; then
+  echo "$me: plant exited $rc, controller exited $crc (see $out/plant.log, $out/controller.log, $out/tunnel-*.log)" >&2
+  exit $(( rc != 0 ? rc : crc ))
+fi
