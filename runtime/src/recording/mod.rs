@@ -31,15 +31,17 @@
 //! A file whose recorder was killed has no summary section; [`read`] then reads every
 //! complete chunk and says the file was cut.
 
+mod counters;
 mod msgs;
 mod pair;
 mod read;
 mod write;
 
+pub use counters::RecorderCounters;
 pub use msgs::{STATE_SCHEMA, StateMsg, TIMING_SCHEMA, TORQUE_SCHEMA, TimingMsg, TorqueMsg};
 pub use pair::Pairer;
 pub use read::{Recording, read};
-pub use write::{Options, RecorderCounters, Writer};
+pub use write::{Options, Writer};
 
 /// Topic of the state samples.
 pub const STATE_TOPIC: &str = "/pendulum/state";

@@ -3,8 +3,8 @@
 
 use common::wire::{StateSample, TorqueSample};
 
+use super::counters::RecorderCounters;
 use super::msgs::{StateMsg, TimingMsg, TorqueMsg};
-use super::write::RecorderCounters;
 
 /// Slots of the state ring that pairs a torque with its state (by `seq`).
 const RING: usize = 512;

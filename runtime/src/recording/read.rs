@@ -5,8 +5,8 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 
+use super::counters::RecorderCounters;
 use super::msgs::{StateMsg, TimingMsg, TorqueMsg};
-use super::write::RecorderCounters;
 use super::{RECORDER_METADATA, STATE_TOPIC, TIMING_TOPIC, TORQUE_TOPIC};
 
 /// A recording, read whole.
