@@ -109,6 +109,9 @@ esac
 common=(--period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out" ${both_args[@]+"${both_args[@]}"})
 [[ " ${plant_args[*]-} " == *" --rehearsal-us "* ]] || plant_args+=(--rehearsal-us 0)
 plant_cmd=("$bin/plant-proc" "${common[@]}" ${plant_args[@]+"${plant_args[@]}"})
+# the controller takes a plant on another host as gone after --rejoin-timeout-s of silence
+# (it never sees the plant's process): 2 s here unless given
+[[ " ${ctrl_args[*]+"${ctrl_args[*]}"} " == *" --rejoin-timeout-s "* ]] || ctrl_args+=(--rejoin-timeout-s 2)
 ctrl_cmd=("$bin/controller-proc" run "${common[@]}" --law "$law" ${ctrl_args[@]+"${ctrl_args[@]}"})
 "${plant_cmd[@]}" --check || exit 2
 "${ctrl_cmd[@]}" --check || exit 2
@@ -225,9 +228,15 @@ pids+=("$b_pid")
 
 rc=0 crc=0
 while :; do wait "$a_pid" && { rc=0; break; } || rc=$?; kill -0 "$a_pid" 2>/dev/null || break; done
-# the controller ends once it has answered its cycles; across the tunnel it cannot see the
-# plant leave (docs/TWO_HOSTS.md: the bridge's publisher stays): give it a moment, then ask it
-for _ in $(seq 30); do kill -0 "$b_pid" 2>/dev/null || break; sleep 0.1 || true; done
+# the controller ends once it has answered its cycles, or after --rejoin-timeout-s without a
+# state (it cannot see the plant's process leave across the tunnel: docs/TWO_HOSTS.md); give
+# it that long and a little more, then ask it
+rejoin=2
+for ((i = 0; i < ${#ctrl_args[@]}; i++)); do
+  [ "${ctrl_args[$i]}" = --rejoin-timeout-s ] && rejoin=${ctrl_args[$((i + 1))]}
+done
+wait_ds=$(awk -v r="$rejoin" 'BEGIN { printf "%d", (r + 3) * 10 }')
+for _ in $(seq "$wait_ds"); do kill -0 "$b_pid" 2>/dev/null || break; sleep 0.1 || true; done
 kill -TERM "$b_pid" 2>/dev/null || true
 while :; do wait "$b_pid" && { crc=0; break; } || crc=$?; kill -0 "$b_pid" 2>/dev/null || break; done
 trap - INT TERM

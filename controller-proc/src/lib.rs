@@ -133,6 +133,8 @@ pub struct ControllerConfig {
     /// This process's incarnation ([`runtime::liveness::new_incarnation`]).
     pub incarnation: u64,
     /// How long to wait for a restarted plant after the session's plant died, ns; then stop.
+    /// For a plant on another host (never seen in this host's node registry), the silence
+    /// after which it is taken as gone ([`RunEnd::PlantSilent`]).
     pub rejoin_timeout_ns: u64,
     /// Rehearse the law on the plant's rehearsal samples ([`ControlLaw::rehearse`]): the same
     /// computation as the coming step, state untouched, to warm caches and TLB. Skipped when
@@ -221,6 +223,10 @@ pub enum RunEnd {
     PlantLeft,
     /// The plant died and no new plant came within the rejoin timeout.
     PlantDied,
+    /// A plant on another host (no plant node was ever seen on this one: its samples came
+    /// through a bridge) sent nothing for the rejoin timeout: the bridge's publisher stays,
+    /// so silence is the only sign that it left or that its link is gone.
+    PlantSilent,
 }
 
 impl ControllerLoop {
@@ -617,6 +623,11 @@ impl ControllerLoop {
         self.end == RunEnd::PlantDied
     }
 
+    /// Why the loop stopped waiting for samples (`Done` while it has not).
+    pub fn end(&self) -> RunEnd {
+        self.end
+    }
+
     /// Whether to stop waiting for samples: the plant left cleanly, or it died and no new
     /// plant came within the rejoin timeout. A dead plant is waited for: a restarted one is a
     /// new session. Two relaxed atomic loads and a shared-memory counter: no system call.
@@ -638,6 +649,18 @@ impl ControllerLoop {
     }
 
     fn plant_gone(&mut self) -> bool {
+        // a plant behind a bridge: its leave is never seen in this host's registry
+        let remote = self
+            .plant
+            .as_ref()
+            .is_some_and(|ev| ev.found.load(Ordering::Acquire) == 0);
+        if remote
+            && let Some(s) = &self.session
+            && now_ns().saturating_sub(s.last_recv_ns) >= self.cfg.rejoin_timeout_ns
+        {
+            self.end = RunEnd::PlantSilent;
+            return true;
+        }
         if self.sync_plant_events() && self.died_at.is_none() {
             self.end = RunEnd::PlantLeft;
             return true;

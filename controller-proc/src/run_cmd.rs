@@ -60,7 +60,9 @@ pub struct RunCmd {
     peer_timeout_s: f64,
     /// Seconds to wait for a restarted plant after the plant died (killed or crashed); a new
     /// plant incarnation within this time is served as a new session, else the controller
-    /// exits with status 1 (0 < s <= 86400).
+    /// exits with status 1 (0 < s <= 86400). For a plant on another host (behind iceoryx2's
+    /// zenoh tunnel: no plant process on this host), the silence after which the controller
+    /// takes it as gone and ends (status 0, said on stderr).
     #[arg(long, default_value_t = 5.0)]
     rejoin_timeout_s: f64,
     /// With --cycles 0: values kept for the interval logs.
@@ -186,6 +188,12 @@ impl RunCmd {
         }
         drop(outcome.watch.take());
         let plant_died = lp.plant_died();
+        if lp.end() == controller_proc::RunEnd::PlantSilent {
+            eprintln!(
+                "controller-proc: the plant is on another host (no plant process here) and sent nothing for --rejoin-timeout-s {}: taken as gone",
+                self.rejoin_timeout_s
+            );
+        }
 
         // results, off the real-time path (also after a fatal loop error: nothing is lost)
         let out = &self.out;

@@ -43,6 +43,9 @@ pub struct PeerEvents {
     pub last_end_ns: AtomicU64,
     /// Dead nodes removed.
     pub cleaned: AtomicU64,
+    /// Peer nodes found alive in this host's registry and taken under watch (0: the peer was
+    /// never seen on this host; with samples arriving, it is on another host, behind a bridge).
+    pub found: AtomicU64,
 }
 
 impl PeerEvents {
@@ -179,6 +182,7 @@ fn watch(
                 && let Some(fd) = pidfd_open(pid)
             {
                 watched.push((id, fd));
+                ev.found.fetch_add(1, Ordering::Release);
             }
         }
         if watched.is_empty() {
