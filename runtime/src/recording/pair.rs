@@ -18,7 +18,7 @@ struct RingEntry {
     period_error_ns: i64,
 }
 
-/// Pairs states and torques (see the [module docs](self)). Feed every state received before
+/// Pairs states and torques (see the [recording docs](super)). Feed every state received before
 /// the torques received in the same poll: a torque is published after its state, so draining
 /// the torques first and the states second, then handing over states before torques, always
 /// finds the state of a torque that was seen.
