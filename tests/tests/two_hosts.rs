@@ -1,0 +1,215 @@
+//! The plant and the controller on two simulated hosts (`scripts/run_two_hosts.sh`): each in
+//! its own mount namespace (private /dev/shm and /tmp: no shared memory between them), both in
+//! one private network namespace, joined by iceoryx2's zenoh tunnel over that namespace's
+//! loopback (docs/TWO_HOSTS.md).
+//!
+//! Needs root (network and mount namespaces) and the tunnel binary `iox2-link-tunnel-zenoh`
+//! (0.10.0): `$IOX2_LINK_TUNNEL_ZENOH`, else `<target>/tools/zenoh-tunnel/bin/` (where
+//! `.ci/run` installs it), else PATH. Without them each test prints why it did not run, on
+//! stderr, and returns: `.ci/run` runs as root and installs the tunnel, so CI runs them.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use integration_tests::{
+    binaries, logs, read_json, spawn_pair, target_dir, wait_pair, workspace_root,
+};
+
+/// The tunnel binary, or why the two-host tests cannot run here.
+fn tunnel() -> Result<PathBuf, String> {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        return Err("not root (network and mount namespaces need it)".into());
+    }
+    for tool in ["ip", "unshare", "mount"] {
+        let found = Command::new("sh")
+            .args(["-c", &format!("command -v {tool}")])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if !found {
+            return Err(format!(
+                "{tool} is not installed (Debian: iproute2, util-linux)"
+            ));
+        }
+    }
+    let candidates = [
+        std::env::var_os("IOX2_LINK_TUNNEL_ZENOH").map(PathBuf::from),
+        Some(target_dir().join("tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh")),
+        Command::new("sh")
+            .args(["-c", "command -v iox2-link-tunnel-zenoh"])
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
+    ];
+    candidates
+        .into_iter()
+        .flatten()
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            "the tunnel binary iox2-link-tunnel-zenoh is not installed (.ci/run installs it: cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0 --root <target>/tools/zenoh-tunnel)".into()
+        })
+}
+
+/// A fresh output directory outside /tmp (private to each simulated host).
+fn out_dir(tag: &str) -> PathBuf {
+    let d = target_dir().join(format!("two-hosts-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn two_hosts(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Output {
+    let _ = binaries();
+    Command::new(workspace_root().join("scripts/run_two_hosts.sh"))
+        .arg("--tunnel")
+        .arg(tunnel)
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .output()
+        .expect("running scripts/run_two_hosts.sh")
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\n{}\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
+    let tunnel = match tunnel() {
+        Ok(t) => t,
+        Err(why) => {
+            eprintln!("two_hosts: skipped: {why}");
+            return;
+        }
+    };
+    let args = ["--cycles", "100", "--period-ms", "100"];
+    // the local loop, same law and settings (no rehearsal, as across the tunnel)
+    let local = out_dir("local");
+    let domain = format!("t{}-2h-local", std::process::id());
+    let (p, c) = spawn_pair(
+        &domain,
+        &local,
+        &args,
+        &["--rehearsal-us", "0"],
+        &["--law", "ppid"],
+    );
+    let (po, co) = wait_pair(p, c);
+    assert!(
+        po.status.success() && co.status.success(),
+        "{}",
+        logs(&po, &co)
+    );
+
+    let remote = out_dir("remote");
+    let o = two_hosts(&tunnel, &remote, &[&args[..], &["--law", "ppid"]].concat());
+    let all = text(&o);
+    assert!(o.status.success(), "{all}");
+    let r = read_json(&remote.join("report.json"));
+    assert_eq!(r["cycles"], 100, "{all}");
+    let p = read_json(&remote.join("plant.json"));
+    let c = &p["counters"];
+    for k in [
+        "lost_samples",
+        "rejected_samples",
+        "deadline_misses",
+        "controller_losses",
+    ] {
+        assert_eq!(c[k], 0, "two hosts: {k} in {c}\n{all}");
+    }
+    // the loop does not change because a network is in between
+    let a = std::fs::read(local.join("trace.csv")).unwrap();
+    let b = std::fs::read(remote.join("trace.csv")).unwrap();
+    assert!(
+        a == b,
+        "trace.csv of the two-host run differs from the local run's ({} vs {} bytes)\n{all}",
+        b.len(),
+        a.len()
+    );
+    // the round trip, measured by the plant alone, includes both tunnel hops: well above the
+    // local one (µs), far below the period
+    let rt = |d: &PathBuf| {
+        read_json(&d.join("plant.json"))["histograms"]["round_trip_ns"]["p50"]
+            .as_u64()
+            .unwrap()
+    };
+    let (rt_local, rt_remote) = (rt(&local), rt(&remote));
+    assert!(
+        rt_remote > 10 * rt_local && rt_remote < 100_000_000,
+        "round trip p50: local {rt_local} ns, two hosts {rt_remote} ns"
+    );
+    let _ = std::fs::remove_dir_all(&local);
+    let _ = std::fs::remove_dir_all(&remote);
+}
+
+#[test]
+fn a_plant_killed_on_its_host_ends_the_remote_controller_by_its_silence() {
+    let tunnel = match tunnel() {
+        Ok(t) => t,
+        Err(why) => {
+            eprintln!("two_hosts: skipped: {why}");
+            return;
+        }
+    };
+    let out = out_dir("kill");
+    let _ = binaries();
+    let child = Command::new(workspace_root().join("scripts/run_two_hosts.sh"))
+        .arg("--tunnel")
+        .arg(&tunnel)
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--cycles",
+            "200",
+            "--period-ms",
+            "50",
+            "--rejoin-timeout-s",
+            "1",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait until the loop runs (the controller's answers show in the plant's progress only at
+    // the end, so watch for the plant process and give the pair time to start)
+    let plant = format!("^[^ ]*/plant-proc .*--out {}", out.display());
+    let t0 = std::time::Instant::now();
+    while !Command::new("pgrep")
+        .args(["-f", &plant])
+        .output()
+        .unwrap()
+        .status
+        .success()
+    {
+        assert!(t0.elapsed().as_secs() < 60, "the plant never started");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    assert!(
+        Command::new("pkill")
+            .args(["-KILL", "-f", &plant])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let o = child.wait_with_output().unwrap();
+    let all = text(&o);
+    let clog = std::fs::read_to_string(out.join("controller.log")).unwrap_or_default();
+    // the controller saw no plant process on its host: it ended on the silence, by itself,
+    // with its results written, and not because the script stopped it
+    assert!(clog.contains("taken as gone"), "{clog}\n{all}");
+    let cj = read_json(&out.join("controller.json"));
+    assert_eq!(cj["interrupted"], false, "{clog}");
+    let answered = cj["counters"]["cycles"].as_u64().unwrap();
+    assert!(
+        answered > 10 && answered < 200,
+        "{answered} answered\n{clog}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
