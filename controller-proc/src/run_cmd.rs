@@ -186,7 +186,12 @@ impl RunCmd {
             // the refusal was sent to the plant: keep the ports a moment so it arrives
             std::thread::sleep(Duration::from_nanos(period_ns.min(200_000_000)));
         }
-        drop(outcome.watch.take());
+        let watch = outcome.watch.take();
+        // a plant process seen in this host's registry (none: it ran behind a bridge)
+        let plant_on_this_host = watch
+            .as_ref()
+            .is_none_or(|w| w.events().found.load(std::sync::atomic::Ordering::Relaxed) > 0);
+        drop(watch);
         let plant_died = lp.plant_died();
         if lp.end() == controller_proc::RunEnd::PlantSilent {
             eprintln!(
@@ -232,6 +237,7 @@ impl RunCmd {
             allow_unstable: self.design.allow_unstable,
             session_first_seq: lp.session_first_seq,
             plant_died,
+            plant_on_this_host,
         };
         let report = ControllerReport::new(facts, c, histograms, outcome.time, interrupted, info);
         write_json(&out.join("controller.json"), &report)?;

@@ -375,6 +375,10 @@ pub fn run(cli: Cli) -> Result<bool> {
             .last_end_ns
             .load(std::sync::atomic::Ordering::Relaxed)
     });
+    // a controller process seen in this host's registry (none: it ran behind a bridge)
+    let controller_on_this_host = watch
+        .as_ref()
+        .is_none_or(|w| w.events().found.load(std::sync::atomic::Ordering::Relaxed) > 0);
     drop(watch);
     let ended_lost = lp.controller_lost();
     let (interrupted, loop_error) = match outcome.end {
@@ -432,6 +436,7 @@ pub fn run(cli: Cli) -> Result<bool> {
             refusals: c.refusals,
             events: lp.events.clone(),
         },
+        controller_on_this_host,
     };
     let report = PlantReport::new(facts, c, histograms, outcome.time, interrupted, info);
     write_json(&out.join("plant.json"), &report)?;

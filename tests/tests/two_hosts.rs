@@ -113,6 +113,22 @@ fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
     assert!(o.status.success(), "{all}");
     let r = read_json(&remote.join("report.json"));
     assert_eq!(r["cycles"], 100, "{all}");
+    // the figures that subtract one host's clock from the other's are named as such, in
+    // report.json and report.txt; a local run names none
+    assert_eq!(
+        r["two_clock_metrics"],
+        serde_json::json!(["state_latency_ns", "torque_latency_ns"]),
+        "{all}"
+    );
+    let txt = std::fs::read_to_string(remote.join("report.txt")).unwrap();
+    assert!(
+        txt.contains("state_latency_ns *") && txt.contains("one-host-only"),
+        "{txt}"
+    );
+    let o = integration_tests::controller(&["report", "--out", local.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let l = read_json(&local.join("report.json"));
+    assert!(l.get("two_clock_metrics").is_none(), "{l}");
     let p = read_json(&remote.join("plant.json"));
     let c = &p["counters"];
     for k in [

@@ -57,6 +57,14 @@ impl Report {
             start_time: p.start_time.clone().min(c.start_time.clone()),
             end_time: p.end_time.clone().max(c.end_time.clone()),
             not_recorded: Vec::new(),
+            two_clock_metrics: {
+                let mut v = Vec::new();
+                if !c.info.plant_on_this_host || !p.info.controller_on_this_host {
+                    v.push("state_latency_ns".to_string());
+                    v.push("torque_latency_ns".to_string());
+                }
+                v
+            },
             cycles: p.counters.cycles,
             controller_cycles: c.counters.cycles,
             lost_samples: p.counters.lost_samples + c.counters.lost_samples,

@@ -266,6 +266,12 @@ pub struct PlantInfo {
     pub incarnation: String,
     /// What the supervisor did.
     pub supervisor: SupervisorReport,
+    /// Whether the controller's process was seen on this host (its iceoryx2 node in this
+    /// host's registry, by the peer watch). `false`: it ran on another host behind a bridge
+    /// (iceoryx2's zenoh tunnel), and `torque_latency_ns` subtracts the two hosts' clocks.
+    /// Absent from files written before it existed: `true` (every such run was on one host).
+    #[serde(default = "on_one_host")]
+    pub controller_on_this_host: bool,
 }
 
 /// The controller's facts of a run besides its measurements.
@@ -314,6 +320,11 @@ pub struct ControllerInfo {
     pub session_first_seq: u64,
     /// Whether the plant process died (killed or crashed) during the run.
     pub plant_died: bool,
+    /// Whether the plant's process was seen on this host (as
+    /// [`PlantInfo::controller_on_this_host`]); `false`: `state_latency_ns` subtracts the two
+    /// hosts' clocks. Absent from older files: `true`.
+    #[serde(default = "on_one_host")]
+    pub plant_on_this_host: bool,
 }
 
 /// What one process measured, written by it as `plant.json` or `controller.json`.
@@ -395,6 +406,13 @@ pub struct Report {
     /// -1 (timer slack), empty or `null`; never written by this build.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub not_recorded: Vec<String>,
+    /// The histograms that subtract a time stamp of one host from one of the other
+    /// (`state_latency_ns`, `torque_latency_ns`) when the plant and the controller ran on two
+    /// hosts: two `CLOCK_MONOTONIC`s share no epoch, so these are not latencies there (here,
+    /// between simulated hosts on one machine, the clock is the same). Empty on one host.
+    /// `round_trip_ns` is measured by the plant alone and stays exact.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub two_clock_metrics: Vec<String>,
     /// Plant cycles completed.
     pub cycles: u64,
     /// Samples the controller answered.
@@ -456,4 +474,9 @@ pub struct Report {
     pub machine: MachineInfo,
     /// The two process reports.
     pub processes: Processes,
+}
+
+/// The default of the host-locality flags of files written before they existed.
+fn on_one_host() -> bool {
+    true
 }

@@ -148,10 +148,20 @@ pub fn text_report(r: &Report) -> String {
     };
     for n in super::Histograms::NAMES {
         if let Some(h) = r.histograms.get(n) {
-            row(&mut s, n, h);
+            if r.two_clock_metrics.iter().any(|m| m == n) {
+                row(&mut s, &format!("{n} *"), h);
+            } else {
+                row(&mut s, n, h);
+            }
         }
     }
     row(&mut s, "compute_ns (net)", &r.compute_net_ns);
+    if !r.two_clock_metrics.is_empty() {
+        let _ = writeln!(
+            s,
+            "* plant and controller on two hosts: these subtract one host's CLOCK_MONOTONIC from the other's (one-host-only figures; round_trip_ns is the plant's own and exact)"
+        );
+    }
     let met = &r.metrics;
     let _ = writeln!(s);
     let _ = writeln!(
