@@ -25,7 +25,8 @@
 # carries both in one batch and the controller answers the real one), so it only costs.
 # DIR gets what a local run writes (plant.json, controller.json, trace.csv, report.txt,
 # report.json, histograms) plus plant.log, controller.log, tunnel-A.log, tunnel-B.log, and
-# link.txt (the netem line, a ping of the link before the run, tc's qdisc counters after).
+# link.txt (the netem line, a ping of the link before the run, tc's qdisc counters after,
+# each tunnel's CPU share over its life).
 # Everything is torn down on every exit path (both hosts' processes, the network namespace).
 # Needs root (ip netns, unshare --mount, mount, tc); without it: one line and exit status 2.
 set -euo pipefail
@@ -173,6 +174,10 @@ pp=$!
 trap "kill -TERM $pp 2>/dev/null" INT TERM
 rc=0
 while :; do wait $pp && { rc=0; break; } || rc=$?; kill -0 $pp 2>/dev/null || break; done
+# CPU time of the tunnel (user + system, clock ticks) and its start (ticks since boot)
+if [ -r /proc/$tp/stat ]; then
+  echo "$(cut -d" " -f14,15,22 /proc/$tp/stat) $(getconf CLK_TCK) $(cut -d" " -f1 /proc/uptime)" >"$OUT/tunnel-$h.cpu"
+fi
 kill -TERM $tp 2>/dev/null; wait $tp 2>/dev/null
 exit $rc
 '
@@ -243,6 +248,11 @@ trap - INT TERM
 if [ -n "$netem" ]; then
   { echo "tc -s qdisc show dev lo:"; ip netns exec "$ns" tc -s qdisc show dev lo; } >>"$out/link.txt" 2>&1 || true
 fi
+# each tunnel's CPU share over its life: (utime + stime) / (uptime − start time)
+for h in A B; do
+  [ -f "$out/tunnel-$h.cpu" ] || continue
+  awk -v h="$h" '{ cpu = ($1 + $2) / $4; life = $5 - $3 / $4; if (life > 0) printf "tunnel %s: %.2f s CPU in %.1f s, %.1f %% of one CPU\n", h, cpu, life, 100 * cpu / life }' "$out/tunnel-$h.cpu" >>"$out/link.txt"
+done
 teardown
 
 sed 's/^/plant: /' "$out/plant.log" | tail -n 5 >&2 || true
