@@ -107,6 +107,24 @@ case "$out/" in
   /tmp/*|/dev/shm/*) echo "$me: error: --out $out: /tmp and /dev/shm are private to each host here; choose a directory elsewhere (e.g. under the repository or /var/tmp)" >&2; exit 2 ;;
 esac
 
+work="$out/two-hosts"
+rm -rf "$work"
+mkdir -p "$work/A/config" "$work/B/config"
+# each host mounts its own /tmp: binaries that live under /tmp (e.g. a CARGO_TARGET_DIR there)
+# would vanish inside the hosts, so they are copied next to the hosts' configuration
+case "$bin/" in
+  /tmp/*|/dev/shm/*)
+    mkdir -p "$work/bin"
+    cp "$bin/plant-proc" "$bin/controller-proc" "$work/bin/"
+    bin="$work/bin" ;;
+esac
+case "$tunnel" in
+  /tmp/*|/dev/shm/*)
+    mkdir -p "$work/bin"
+    cp "$tunnel" "$work/bin/iox2-link-tunnel-zenoh"
+    tunnel="$work/bin/iox2-link-tunnel-zenoh" ;;
+esac
+
 common=(--period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out" ${both_args[@]+"${both_args[@]}"})
 [[ " ${plant_args[*]-} " == *" --rehearsal-us "* ]] || plant_args+=(--rehearsal-us 0)
 plant_cmd=("$bin/plant-proc" "${common[@]}" ${plant_args[@]+"${plant_args[@]}"})
@@ -119,9 +137,6 @@ ctrl_cmd=("$bin/controller-proc" run "${common[@]}" --law "$law" ${ctrl_args[@]+
 
 # the hosts' configuration: zenoh endpoints, and iceoryx2's config for each tunnel, read from
 # ./config/iceoryx2.toml in its working directory (iceoryx2 0.10 has no variable for it)
-work="$out/two-hosts"
-rm -rf "$work"
-mkdir -p "$work/A/config" "$work/B/config"
 scouting='scouting: { multicast: { enabled: false }, gossip: { enabled: false } }'
 echo "{ mode: \"peer\", listen: { endpoints: [\"tcp/127.0.0.1:$port\"] }, $scouting }" >"$work/A/zenoh.json5"
 echo "{ mode: \"peer\", connect: { endpoints: [\"tcp/127.0.0.1:$port\"] }, $scouting }" >"$work/B/zenoh.json5"

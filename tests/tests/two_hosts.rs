@@ -51,9 +51,19 @@ fn tunnel() -> Result<PathBuf, String> {
         })
 }
 
-/// A fresh output directory outside /tmp (private to each simulated host).
+/// A fresh output directory outside /tmp and /dev/shm (private to each simulated host): in the
+/// target directory, or in /var/tmp when the target directory is itself under /tmp.
 fn out_dir(tag: &str) -> PathBuf {
-    let d = target_dir().join(format!("two-hosts-{}-{tag}", std::process::id()));
+    let t = target_dir();
+    let base = if t.starts_with("/tmp") || t.starts_with("/dev/shm") {
+        PathBuf::from("/var/tmp")
+    } else {
+        t
+    };
+    let d = base.join(format!(
+        "pendulum-rt-two-hosts-{}-{tag}",
+        std::process::id()
+    ));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
