@@ -36,6 +36,20 @@ fn tunnel() -> Result<PathBuf, String> {
             ));
         }
     }
+    // namespaces may be refused even to root (e.g. a container without CAP_SYS_ADMIN)
+    let probe = Command::new("unshare")
+        .args(["--net", "--mount", "--propagation", "private", "true"])
+        .output();
+    match probe {
+        Ok(o) if o.status.success() => {}
+        Ok(o) => {
+            return Err(format!(
+                "this machine refuses network and mount namespaces: unshare says {}",
+                String::from_utf8_lossy(&o.stderr).trim()
+            ));
+        }
+        Err(e) => return Err(format!("unshare cannot run: {e}")),
+    }
     let candidates = [
         std::env::var_os("IOX2_LINK_TUNNEL_ZENOH").map(PathBuf::from),
         Some(target_dir().join("tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh")),
