@@ -650,10 +650,7 @@ impl ControllerLoop {
 
     fn plant_gone(&mut self) -> bool {
         // a plant behind a bridge: its leave is never seen in this host's registry
-        let remote = self
-            .plant
-            .as_ref()
-            .is_some_and(|ev| ev.found.load(Ordering::Acquire) == 0);
+        let remote = self.plant.as_ref().is_some_and(|ev| !ev.peer_found_here());
         if remote
             && let Some(s) = &self.session
             && now_ns().saturating_sub(s.last_recv_ns) >= self.cfg.rejoin_timeout_ns

@@ -188,9 +188,7 @@ impl RunCmd {
         }
         let watch = outcome.watch.take();
         // a plant process seen in this host's registry (none: it ran behind a bridge)
-        let plant_on_this_host = watch
-            .as_ref()
-            .is_none_or(|w| w.events().found.load(std::sync::atomic::Ordering::Relaxed) > 0);
+        let plant_on_this_host = watch.as_ref().is_none_or(|w| w.events().peer_found_here());
         drop(watch);
         let plant_died = lp.plant_died();
         if lp.end() == controller_proc::RunEnd::PlantSilent {

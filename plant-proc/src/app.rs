@@ -376,9 +376,7 @@ pub fn run(cli: Cli) -> Result<bool> {
             .load(std::sync::atomic::Ordering::Relaxed)
     });
     // a controller process seen in this host's registry (none: it ran behind a bridge)
-    let controller_on_this_host = watch
-        .as_ref()
-        .is_none_or(|w| w.events().found.load(std::sync::atomic::Ordering::Relaxed) > 0);
+    let controller_on_this_host = watch.as_ref().is_none_or(|w| w.events().peer_found_here());
     drop(watch);
     let ended_lost = lp.controller_lost();
     let (interrupted, loop_error) = match outcome.end {

@@ -49,6 +49,13 @@ pub struct PeerEvents {
 }
 
 impl PeerEvents {
+    /// Whether the peer's process was ever found in this host's registry (false: it is on
+    /// another host, behind a bridge, or never came). One relaxed load.
+    #[inline]
+    pub fn peer_found_here(&self) -> bool {
+        self.found.load(Ordering::Acquire) > 0
+    }
+
     /// Deaths + leaves: changes whenever a peer process ended. One relaxed load each.
     #[inline]
     pub fn ends(&self) -> u64 {

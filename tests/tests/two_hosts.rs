@@ -87,16 +87,50 @@ fn out_dir(tag: &str) -> PathBuf {
     d
 }
 
-fn two_hosts(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Output {
+/// `scripts/run_two_hosts.sh --tunnel T --out DIR ARGS`, output piped (binaries built first).
+fn two_hosts_command(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Command {
     let _ = binaries();
-    Command::new(workspace_root().join("scripts/run_two_hosts.sh"))
-        .arg("--tunnel")
+    let mut c = Command::new(workspace_root().join("scripts/run_two_hosts.sh"));
+    c.arg("--tunnel")
         .arg(tunnel)
         .arg("--out")
         .arg(out)
         .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    c
+}
+
+fn two_hosts(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Output {
+    two_hosts_command(tunnel, out, args)
         .output()
         .expect("running scripts/run_two_hosts.sh")
+}
+
+/// The pids of processes whose program ends in `/NAME` and whose arguments hold `--out DIR`
+/// (read from /proc: no procps needed).
+fn pids_of(name: &str, out: &std::path::Path) -> Vec<i32> {
+    let want = out.to_str().unwrap();
+    let mut pids = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let argv: Vec<&[u8]> = raw.split(|&b| b == 0).collect();
+        let is_prog = argv
+            .first()
+            .is_some_and(|a| a.ends_with(format!("/{name}").as_bytes()));
+        let has_out = argv
+            .windows(2)
+            .any(|w| w[0] == b"--out" && w[1] == want.as_bytes());
+        if is_prog && has_out {
+            pids.push(pid);
+        }
+    }
+    pids
 }
 
 fn text(o: &Output) -> String {
@@ -221,46 +255,31 @@ fn a_plant_killed_on_its_host_ends_the_remote_controller_by_its_silence() {
         }
     };
     let out = out_dir("kill");
-    let _ = binaries();
-    let child = Command::new(workspace_root().join("scripts/run_two_hosts.sh"))
-        .arg("--tunnel")
-        .arg(&tunnel)
-        .arg("--out")
-        .arg(&out)
-        .args([
+    let child = two_hosts_command(
+        &tunnel,
+        &out,
+        &[
             "--cycles",
             "200",
             "--period-ms",
             "50",
             "--rejoin-timeout-s",
             "1",
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    // wait until the loop runs (the controller's answers show in the plant's progress only at
-    // the end, so watch for the plant process and give the pair time to start)
-    let plant = format!("^[^ ]*/plant-proc .*--out {}", out.display());
+        ],
+    )
+    .spawn()
+    .unwrap();
+    // wait until the plant runs, give the pair time to start its loop, then kill the plant
     let t0 = std::time::Instant::now();
-    while !Command::new("pgrep")
-        .args(["-f", &plant])
-        .output()
-        .unwrap()
-        .status
-        .success()
-    {
+    while pids_of("plant-proc", &out).is_empty() {
         assert!(t0.elapsed().as_secs() < 60, "the plant never started");
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
     std::thread::sleep(std::time::Duration::from_secs(4));
-    assert!(
-        Command::new("pkill")
-            .args(["-KILL", "-f", &plant])
-            .status()
-            .unwrap()
-            .success()
-    );
+    let plants = pids_of("plant-proc", &out);
+    assert_eq!(plants.len(), 1, "plant processes: {plants:?}");
+    // SAFETY: kill(2) with a pid just read from /proc.
+    assert_eq!(unsafe { libc::kill(plants[0], libc::SIGKILL) }, 0);
     let o = child.wait_with_output().unwrap();
     let all = text(&o);
     let clog = std::fs::read_to_string(out.join("controller.log")).unwrap_or_default();
