@@ -14,9 +14,12 @@
 # Other flags go to the process that knows them (see `plant-proc --help`,
 # `controller-proc run --help`); --model, --omega0, --period-ms, --cycles and --domain go to both.
 # Ctrl-C (to run.sh alone or, as a terminal sends it, to its whole process group) stops both
-# cleanly; the results are written, merged and printed either way, and run.sh exits 130. The
-# run's domain is cleaned up on every exit path (controller-proc clean), a SIGKILLed child
-# included. Every flag is
+# cleanly; the results are written, merged and printed either way, and run.sh exits 130
+# (SIGTERM: 143; SIGHUP, a closed terminal: 129, its own lines then go to DIR/launcher.log).
+# If run.sh itself dies (SIGKILL), the kernel sends each child a SIGTERM (PR_SET_PDEATHSIG,
+# through PENDULUM_RT_LAUNCHER_PID): they stop and write their results (merge them with
+# `controller-proc report --out DIR`). The run's domain is cleaned up on every exit path
+# (controller-proc clean), a SIGKILLed child included. Every flag is
 # checked first by the process that takes it (--check): a bad value stops here with one line
 # naming it and exit status 2, before any shared memory is touched.
 # Both processes hold the CPU latency target at 0 µs (/dev/cpu_dma_latency, as cyclictest does)
@@ -135,7 +138,7 @@ run_cyclictest() {
   fi
 }
 
-interrupted=0
+interrupted=0 signal=0
 mkdir -p "$out"
 # the command line of this run, one argument per line (the processes' own are in their JSON)
 printf '%s\n' "$0" "${orig_args[@]+"${orig_args[@]}"}" >"$out/cmdline"
@@ -144,16 +147,23 @@ clean_domain() { "$bin/controller-proc" clean --domain "$domain" >/dev/null 2>&1
 trap clean_domain EXIT
 # from here on a signal only asks both processes to stop: run.sh itself waits for their
 # results, merges them and exits 130
+# $1: the signal's number (the exit status is 128 + it)
 stop() {
   interrupted=1
+  [ "$signal" -ne 0 ] || signal=$1
+  # a closed terminal (SIGHUP): whatever run.sh prints from here goes to the run directory
+  [ "$1" -ne 1 ] || exec >>"$out/launcher.log" 2>&1
   echo "run.sh: stopping both processes ..." >&2
-  kill -TERM "$plant_pid" "$ctrl_pid" 2>/dev/null || true
+  kill -TERM ${plant_pid:+"$plant_pid"} ${ctrl_pid:+"$ctrl_pid"} 2>/dev/null || true
 }
-trap stop INT TERM
+plant_pid="" ctrl_pid=""
+trap 'stop 2' INT
+trap 'stop 15' TERM
+trap 'stop 1' HUP
 rec_pid=""
 if [ "$record" = 1 ]; then
   rm -f "$out/run.mcap"
-  "${rec_cmd[@]}" 2>"$out/recorder.log" &
+  PENDULUM_RT_LAUNCHER_PID=$$ "${rec_cmd[@]}" 2>"$out/recorder.log" &
   rec_pid=$!
   # the file appears once the recorder is subscribed: then the loop's set-up connects it
   for _ in $(seq 200); do
@@ -168,10 +178,12 @@ if [ "$record" = 1 ]; then
     exit 1
   fi
 fi
-# the log copies ignore the terminal's SIGINT: they end when the processes' stderr closes
-"${ctrl_cmd[@]}" 2> >(trap '' INT TERM; exec tee "$out/controller.log" >&2) &
+# the log copies ignore the terminal's signals and keep writing the file when the terminal is
+# gone: they end when the processes' stderr closes. Each process follows run.sh's death
+# (PENDULUM_RT_LAUNCHER_PID: the kernel sends it SIGTERM if run.sh dies).
+PENDULUM_RT_LAUNCHER_PID=$$ "${ctrl_cmd[@]}" 2> >(trap '' INT TERM HUP; exec tee --output-error=warn "$out/controller.log" >&2) &
 ctrl_pid=$!
-"${plant_cmd[@]}" 2> >(trap '' INT TERM; exec tee "$out/plant.log" >&2) &
+PENDULUM_RT_LAUNCHER_PID=$$ "${plant_cmd[@]}" 2> >(trap '' INT TERM HUP; exec tee --output-error=warn "$out/plant.log" >&2) &
 plant_pid=$!
 
 rc=0 crc=0 ctrl_done=0
@@ -210,7 +222,7 @@ if [ -n "$rec_pid" ]; then
 fi
 # their stderr copies end now
 wait 2>/dev/null || true
-trap - INT TERM
+trap - INT TERM HUP
 
 if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then
   "$bin/controller-proc" report --out "$out"
@@ -222,7 +234,7 @@ fi
 echo "results: $out"
 if [ "$interrupted" -eq 1 ]; then
   echo "run.sh: interrupted; the results above are of the cycles that ran" >&2
-  exit 130
+  exit $(( 128 + signal ))
 fi
 if [ "$rc" -ne 0 ] || [ "$crc" -ne 0 ]; then
   echo "run.sh: plant exited $rc, controller exited $crc (see $out/plant.log, $out/controller.log)" >&2

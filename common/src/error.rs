@@ -16,6 +16,18 @@ pub enum DesignError {
         /// The offending value.
         value: f64,
     },
+    /// A number outside the range the model and the laws can represent.
+    #[error("{name} = {value} is outside [-{max}, {max}] {unit}")]
+    OutOfRange {
+        /// Parameter name as the user knows it.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The largest magnitude accepted.
+        max: f64,
+        /// Its unit.
+        unit: &'static str,
+    },
     /// The control horizon is zero.
     #[error("control horizon Nc = 0: it must be at least 1")]
     NcZero,
@@ -116,6 +128,26 @@ pub enum DesignError {
         /// Why it is refused.
         why: &'static str,
     },
+}
+
+/// Returns `NonFinite` unless `value` is finite, and `OutOfRange` unless |value| ≤ `max`.
+pub fn within(
+    name: &'static str,
+    value: f64,
+    max: f64,
+    unit: &'static str,
+) -> Result<f64, DesignError> {
+    let v = finite(name, value)?;
+    if v.abs() <= max {
+        Ok(v)
+    } else {
+        Err(DesignError::OutOfRange {
+            name,
+            value,
+            max,
+            unit,
+        })
+    }
 }
 
 /// Returns `NonFinite` unless `value` is finite.

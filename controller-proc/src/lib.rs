@@ -146,7 +146,16 @@ pub struct ControllerConfig {
     /// computation as the coming step, state untouched, to warm caches and TLB. Skipped when
     /// the previous step took more than a quarter of the time left until the next sample.
     pub law_rehearsal: bool,
+    /// Fault injection for the tests only: the law's torque for the state of this sequence
+    /// number is replaced by NaN, to exercise the refusal of non-finite torques. Set only from
+    /// the environment variable [`FAULT_NONFINITE_TORQUE_ENV`] (no flag: a user cannot reach it
+    /// by accident).
+    pub fault_nonfinite_at: Option<u64>,
 }
+
+/// The environment variable that sets [`ControllerConfig::fault_nonfinite_at`] (a state
+/// sequence number), read once before the loop.
+pub const FAULT_NONFINITE_TORQUE_ENV: &str = "PENDULUM_RT_FAULT_NONFINITE_TORQUE_AT";
 
 pub use runtime::report::ControllerCounters;
 
@@ -455,10 +464,21 @@ impl ControllerLoop {
             self.counters.loss_resumes += 1;
         }
         let t0 = now_ns();
-        let a = self.law.step(&m);
+        let mut a = self.law.step(&m);
         let t1 = now_ns();
+        if self.cfg.fault_nonfinite_at == Some(s.seq) {
+            a.u = f64::NAN;
+        }
         let r = m.r;
         let compute = t1.saturating_sub(t0);
+        if !(a.u.is_finite() && a.du.is_finite()) {
+            // never published: the plant misses this deadline and applies its safe torque; the
+            // law's state is unusable from here, so it is taken again from this state and the
+            // torque the plant applies, as at a takeover (run_cmd reports the count and exits 1)
+            self.counters.nonfinite_torques += 1;
+            self.law.resume(&m, s.u_applied);
+            return Ok(());
+        }
         let flags = if a.qp_limit_hit { FLAG_QP_LIMIT_HIT } else { 0 };
         let torque = TorqueSample {
             state_recv_ns: recv,

@@ -142,6 +142,9 @@ impl RunCmd {
             incarnation: runtime::liveness::new_incarnation(),
             rejoin_timeout_ns: (self.rejoin_timeout_s * 1e9) as u64,
             law_rehearsal: !self.no_law_rehearsal,
+            fault_nonfinite_at: std::env::var(controller_proc::FAULT_NONFINITE_TORQUE_ENV)
+                .ok()
+                .and_then(|v| v.parse().ok()),
         };
         if self.check {
             return Ok(());
@@ -259,6 +262,13 @@ impl RunCmd {
         );
         if let Some(e) = loop_error {
             return Err(e);
+        }
+        if c.nonfinite_torques > 0 {
+            anyhow::bail!(
+                "the law computed {} torques that were not finite numbers; none was sent (the plant applied its safe torque on each) and the law was resumed from the plant's state each time; results in {}",
+                c.nonfinite_torques,
+                out.display()
+            );
         }
         if plant_died {
             anyhow::bail!(

@@ -2,10 +2,12 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 use observer::{Cli, PROGRAM};
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    // every f64 flag finite, hyphen values accepted (runtime::cli::harden)
+    let matches = runtime::cli::harden(Cli::command()).get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     runtime::cli::exit_status(PROGRAM, cli.command.run())
 }

@@ -34,6 +34,32 @@ pub fn one_line(msg: &str) -> String {
         .join("; ")
 }
 
+/// One rule for every floating-point flag of `cmd` and its subcommands (applied by
+/// [`parse_or_exit`]): a value may start with a hyphen (`--torque-limit -1`, `--theta-dot0
+/// -inf` reach their check instead of being read as flags), and a value that is not a finite
+/// number (`inf`, `NaN`, `1e999`) is refused by clap with the flag's name, exit status 2. The
+/// ranges of each flag are checked after parsing by the process that takes it.
+pub fn harden(cmd: clap::Command) -> clap::Command {
+    let f64_id = std::any::TypeId::of::<f64>();
+    cmd.mut_args(|a| {
+        if a.get_value_parser().type_id() == f64_id {
+            a.allow_hyphen_values(true).value_parser(finite_f64)
+        } else {
+            a
+        }
+    })
+    .mut_subcommands(harden)
+}
+
+/// The value parser of every f64 flag ([`harden`]): a finite number, or the reason why not.
+pub fn finite_f64(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err("not a finite number".into()),
+        Err(_) => Err("not a number".into()),
+    }
+}
+
 /// Parses the command line of binary `name`, with `--config FILE` expanded
 /// ([`crate::config::expand`]); records the resolved settings ([`crate::config::resolved`]).
 /// On a bad flag, key or value prints one line (naming the config file when the flag came from
@@ -48,7 +74,7 @@ pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
             std::process::exit(2);
         }
     };
-    let cmd = P::command();
+    let cmd = harden(P::command());
     let parsed = cmd
         .clone()
         .try_get_matches_from(&args)
@@ -627,6 +653,11 @@ impl ScenarioFlags {
     }
 }
 
+/// Largest |θ(0)| accepted, rad (about 16 turns: beyond it no scenario of the paper applies).
+pub const THETA0_MAX: f64 = 100.0;
+/// Largest |θ̇(0)| accepted, rad/s.
+pub const THETA_DOT0_MAX: f64 = 1000.0;
+
 /// Initial state of the simulated plant.
 #[derive(Debug, Clone, Args)]
 pub struct InitialFlags {
@@ -642,11 +673,13 @@ pub struct InitialFlags {
 }
 
 impl InitialFlags {
-    /// Validated x(0).
+    /// Validated x(0): θ(0) within ±[`THETA0_MAX`] rad, θ̇(0) within ±[`THETA_DOT0_MAX`]
+    /// rad/s (a state the model can step without overflowing: its torques and the laws'
+    /// predictions stay finite).
     pub fn x0(&self) -> Result<[f64; 2], DesignError> {
         Ok([
-            common::error::finite("theta0", self.theta0)?,
-            common::error::finite("theta-dot0", self.theta_dot0)?,
+            common::error::within("theta0", self.theta0, THETA0_MAX, "rad")?,
+            common::error::within("theta-dot0", self.theta_dot0, THETA_DOT0_MAX, "rad/s")?,
         ])
     }
 }

@@ -102,7 +102,7 @@ pub enum RtError {
     #[error("SCHED_OTHER refused: {0}")]
     Normal(thread_priority::Error),
     /// `pthread_sigmask` failed.
-    #[error("pthread_sigmask(SIG_BLOCK, {{SIGINT, SIGTERM}})")]
+    #[error("pthread_sigmask(SIG_BLOCK, {{SIGINT, SIGTERM, SIGHUP}})")]
     SignalMask(#[source] std::io::Error),
 }
 
@@ -421,7 +421,7 @@ fn errno_name(e: &std::io::Error) -> String {
     }
 }
 
-/// Blocks SIGINT and SIGTERM in the calling thread (`pthread_sigmask(SIG_BLOCK)`); threads it
+/// Blocks SIGINT, SIGTERM and SIGHUP in the calling thread (`pthread_sigmask(SIG_BLOCK)`); threads it
 /// creates afterwards inherit the mask.
 ///
 /// A process-directed signal is delivered to one thread that does not block it, the main
@@ -432,11 +432,12 @@ fn errno_name(e: &std::io::Error) -> String {
 pub fn block_termination_signals() -> Result<(), RtError> {
     // SAFETY: sigset_t is plain data, initialised by sigemptyset before use.
     let mut set: libc::sigset_t = unsafe { std::mem::zeroed() };
-    // SAFETY: `set` is a valid sigset_t; SIGINT/SIGTERM are valid signal numbers.
+    // SAFETY: `set` is a valid sigset_t; SIGINT/SIGTERM/SIGHUP are valid signal numbers.
     unsafe {
         libc::sigemptyset(&mut set);
         libc::sigaddset(&mut set, libc::SIGINT);
         libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::sigaddset(&mut set, libc::SIGHUP);
     }
     // SAFETY: valid set pointer; the old mask is not needed.
     let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) };
@@ -607,7 +608,7 @@ mod tests {
         let e = RtError::SignalMask(std::io::Error::from_raw_os_error(libc::EINVAL));
         assert_eq!(
             e.to_string(),
-            "pthread_sigmask(SIG_BLOCK, {SIGINT, SIGTERM})"
+            "pthread_sigmask(SIG_BLOCK, {SIGINT, SIGTERM, SIGHUP})"
         );
         assert!(std::error::Error::source(&e).is_some());
     }

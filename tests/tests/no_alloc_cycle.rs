@@ -101,6 +101,7 @@ fn run(law: LawKind, wake: WakeMode) {
             incarnation: runtime::liveness::new_incarnation(),
             rejoin_timeout_ns: 1_000_000_000,
             law_rehearsal: true,
+            fault_nonfinite_at: None,
         };
         let mut lp = ControllerLoop::new(lc, ports, law).unwrap();
         ready.store(true, Ordering::Release);

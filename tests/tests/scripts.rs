@@ -306,3 +306,124 @@ fn scale_pairs_runs_k_pairs_at_once_and_tabulates_each_k() {
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The pids of the processes whose command line holds `needle` (a run's unique domain).
+fn pids_with(needle: &str) -> Vec<(i32, String)> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let argv: Vec<String> = raw
+            .split(|b| *b == 0)
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if argv.iter().any(|a| a == needle) && !argv[0].ends_with("run.sh") {
+            let name = argv[0].rsplit('/').next().unwrap_or("").to_string();
+            if name != "bash" && name != "tee" {
+                found.push((pid, name));
+            }
+        }
+    }
+    found
+}
+
+/// Starts run.sh in a process group of its own on an endless 50 ms loop and waits until the
+/// plant runs its loop.
+fn run_sh_endless(tag: &str) -> (std::process::Child, String, std::path::PathBuf) {
+    use std::os::unix::process::CommandExt;
+    let _ = (binaries(), observer_binary());
+    let (domain, out) = scratch(tag);
+    let child = Command::new(workspace_root().join("scripts/run.sh"))
+        .args(["--cycles", "0", "--period-ms", "50", "--domain", &domain])
+        .args(["--out", out.to_str().unwrap()])
+        .process_group(0)
+        .pre_exec_default_sigint()
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run.sh");
+    let t = std::time::Instant::now();
+    while t.elapsed() < std::time::Duration::from_secs(30)
+        && !std::fs::read_to_string(out.join("plant.log")).is_ok_and(|l| l.contains("cycle "))
+    {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    std::thread::sleep(std::time::Duration::from_secs(1));
+    (child, domain, out)
+}
+
+/// A closed terminal: SIGHUP to run.sh's process group. run.sh takes it as SIGTERM: both
+/// processes stop and write their results, the report is merged, and run.sh exits 129; its own
+/// lines after the hang-up go to launcher.log.
+#[test]
+fn sighup_to_run_sh_stops_both_and_still_merges_the_report() {
+    let (child, domain, out) = run_sh_endless("runsh-hup");
+    let pgid = child.id() as libc::pid_t;
+    // SAFETY: kill(2) on the process group we created.
+    unsafe { libc::kill(-pgid, libc::SIGHUP) };
+    let o = child.wait_with_output().expect("run.sh output");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let launcher_log = std::fs::read_to_string(out.join("launcher.log")).unwrap_or_default();
+    assert_eq!(o.status.code(), Some(129), "{stderr}\n{launcher_log}");
+    assert!(
+        out.join("report.json").exists(),
+        "no report.json\n{stderr}\n{launcher_log}"
+    );
+    assert!(launcher_log.contains("results: "), "{launcher_log}");
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(r["interrupted"], true);
+    assert!(pids_with(&domain).is_empty(), "{:?}", pids_with(&domain));
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// run.sh SIGKILLed (only run.sh, not its group): its children cannot be left running as
+/// SCHED_FIFO loops without a supervisor. The kernel sends each a SIGTERM (PR_SET_PDEATHSIG):
+/// plant, controller and recorder stop within seconds and write their results, and
+/// `controller-proc report` merges them afterwards.
+#[test]
+fn sigkill_to_run_sh_stops_its_children_with_their_results() {
+    let (mut child, domain, out) = run_sh_endless("runsh-kill");
+    let before = pids_with(&domain);
+    let names: Vec<&str> = before.iter().map(|(_, n)| n.as_str()).collect();
+    assert!(
+        names.contains(&"plant-proc") && names.contains(&"controller-proc"),
+        "{before:?}"
+    );
+    let killed = std::time::Instant::now();
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGKILL) };
+    let _ = child.wait();
+    while !pids_with(&domain).is_empty() && killed.elapsed() < std::time::Duration::from_secs(20) {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let after = pids_with(&domain);
+    assert!(
+        after.is_empty(),
+        "still running {:?} after run.sh's SIGKILL",
+        after
+    );
+    eprintln!(
+        "all {} children of run.sh stopped {:.0} ms after its SIGKILL",
+        before.len(),
+        killed.elapsed().as_secs_f64() * 1e3
+    );
+    for f in ["plant.json", "controller.json", "trace.csv", "run.mcap"] {
+        assert!(out.join(f).exists(), "{f} missing after run.sh's SIGKILL");
+    }
+    let merged = Command::new(&binaries().1)
+        .args(["report", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(merged.status.success(), "{merged:?}");
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(r["interrupted"], true);
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}

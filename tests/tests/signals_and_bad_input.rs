@@ -177,6 +177,39 @@ fn bad_input_is_refused_with_one_line_and_status_2_before_shared_memory() {
         &domain,
     );
     refused(pb, &["--out", o, "--theta0", "nan"], "theta0", &domain);
+    // every float flag: finite, within its range, and a negative value is a value
+    refused(pb, &["--out", o, "--theta0", "1e308"], "theta0 = ", &domain);
+    refused(pb, &["--out", o, "--theta0", "inf"], "--theta0", &domain);
+    refused(
+        pb,
+        &["--out", o, "--theta-dot0", "-inf"],
+        "--theta-dot0",
+        &domain,
+    );
+    refused(
+        pb,
+        &["--out", o, "--theta-dot0", "-2000"],
+        "theta-dot0 = -2000",
+        &domain,
+    );
+    refused(
+        pb,
+        &["--out", o, "--torque-limit", "-1"],
+        "--torque-limit -1",
+        &domain,
+    );
+    refused(
+        pb,
+        &["--out", o, "--period-ms=1e999"],
+        "--period-ms",
+        &domain,
+    );
+    refused(
+        cb,
+        &["run", "--out", o, "--u-min", "-inf"],
+        "--u-min",
+        &domain,
+    );
     refused(
         pb,
         &["--out", o, "--model", "upside-down"],
@@ -277,4 +310,61 @@ fn a_controller_designed_for_another_model_refuses_the_plant() {
     assert_eq!(plant["counters"]["controller_losses"], 1);
     let left = runtime::transport::leftover_files(&domain);
     assert!(left.is_empty(), "files left: {left:?}");
+}
+
+/// A law whose torque is not a finite number (injected, for the tests only, through
+/// `controller_proc::FAULT_NONFINITE_TORQUE_ENV`) never reaches the plant: the controller
+/// counts it, resets its law and goes on; the plant misses that one deadline and applies its
+/// safe torque; the controller exits 1 with one line, and its report counts it.
+#[test]
+fn a_non_finite_torque_is_never_sent_and_is_counted_and_reported() {
+    let (domain, out) = scratch("nonfinite");
+    let (pb, cb) = binaries();
+    let o = out.to_str().unwrap();
+    let common = ["--domain", &domain, "--out", o, "--priority", "80"];
+    let spawn = |bin: &std::path::Path, sub: &[&str], cpu: &str, own: &[&str], fault: bool| {
+        let mut c = Command::new(bin);
+        c.args(sub)
+            .args(common)
+            .args(["--cpu", cpu, "--cycles", "60", "--period-ms", "20"])
+            .args(own)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped());
+        if fault {
+            c.env(controller_proc::FAULT_NONFINITE_TORQUE_ENV, "30");
+        }
+        c.spawn().expect("spawn")
+    };
+    let c = spawn(cb, &["run"], "1", &["--law", "ppid"], true);
+    let p = spawn(pb, &[], "0", &[], false);
+    let (po, co) = wait_pair(p, c);
+    let logs = logs(&po, &co);
+    let cerr = String::from_utf8_lossy(&co.stderr);
+    assert_eq!(co.status.code(), Some(1), "{logs}");
+    let last = cerr.trim_end().lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("controller-proc: error: the law computed 1 torques that were not finite"),
+        "{last}"
+    );
+    let cj = read_json(&out.join("controller.json"));
+    assert_eq!(cj["counters"]["nonfinite_torques"], 1, "{logs}");
+    let pj = read_json(&out.join("plant.json"));
+    // the plant rejected nothing: the NaN never left the controller; it missed one deadline
+    assert_eq!(pj["counters"]["rejected_samples"], 0, "{logs}");
+    // the state of seq 30 is row k = 30: its torque never came, the plant held the last one
+    let (head, rows) = parse_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
+    let col = |name: &str| head.iter().position(|h| h == name).unwrap();
+    assert_eq!(rows[30][col("miss")], 1.0, "{logs}");
+    assert_eq!(rows[30][col("u")], rows[29][col("u")], "held torque");
+    assert!(rows[30][col("u")].is_finite());
+    // misses elsewhere would be this VM's stalls; at least the injected one
+    assert!(pj["counters"]["deadline_misses"].as_u64().unwrap() >= 1);
+    assert_eq!(pj["counters"]["cycles"], 60, "{logs}");
+    let report = Command::new(cb)
+        .args(["report", "--out", o])
+        .output()
+        .expect("report");
+    let text = String::from_utf8_lossy(&report.stdout);
+    assert!(text.contains("NON-FINITE TORQUES NOT SENT 1"), "{text}");
+    let _ = std::fs::remove_dir_all(&out);
 }

@@ -77,6 +77,7 @@ impl Report {
             sessions: c.counters.sessions,
             stale_skipped: c.counters.stale_skipped,
             loss_resumes: c.counters.loss_resumes,
+            nonfinite_torques: c.counters.nonfinite_torques,
             rejected: PerProcess {
                 plant: p.counters.rejected,
                 controller: c.counters.rejected,

@@ -106,6 +106,12 @@ pub struct ControllerCounters {
     pub stale_skipped: u64,
     /// Plant processes found dead (killed or crashed) during the run.
     pub plant_deaths: u64,
+    /// Steps of the law whose torque (or torque change) was not a finite number: none of them
+    /// was published (the plant missed that deadline and applied its safe torque), and the
+    /// law was resumed from the next state and the applied torque each time, as at a takeover. A run with any ends with exit status 1. (Absent in files
+    /// written before it existed: 0.)
+    #[serde(default)]
+    pub nonfinite_torques: u64,
     /// Rejected samples by reason (their sum is `rejected_samples`).
     pub rejected: RejectionCounts,
 }
@@ -445,6 +451,10 @@ pub struct Report {
     /// it lost (see `ControllerCounters::loss_resumes`).
     #[serde(default)]
     pub loss_resumes: u64,
+    /// Torques the controller computed but did not send because they were not finite (see
+    /// `ControllerCounters::nonfinite_torques`).
+    #[serde(default)]
+    pub nonfinite_torques: u64,
     /// Rejected samples by reason, per receiving process.
     pub rejected: PerProcess<RejectionCounts>,
     /// Law name.

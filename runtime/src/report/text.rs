@@ -82,7 +82,7 @@ pub fn text_report(r: &Report) -> String {
     let sup = &r.supervisor;
     let _ = writeln!(
         s,
-        "supervisor: controller losses {} | takeovers {} (max torque step {:.4} N·m) | loss detected after {:.1} ms at most | safe-state cycles {} ({}) | saturated cycles {} (limit ±{} N·m) | sessions {} | stale skipped {} | law resumed on return {}{}",
+        "supervisor: controller losses {} | takeovers {} (max torque step {:.4} N·m) | loss detected after {:.1} ms at most | safe-state cycles {} ({}) | saturated cycles {} (limit ±{} N·m) | sessions {} | stale skipped {} | law resumed on return {}{}{}",
         sup.controller_losses,
         sup.takeovers,
         sup.takeover_torque_step_max,
@@ -94,6 +94,11 @@ pub fn text_report(r: &Report) -> String {
         r.sessions,
         r.stale_skipped,
         r.loss_resumes,
+        if r.nonfinite_torques > 0 {
+            format!(" | NON-FINITE TORQUES NOT SENT {}", r.nonfinite_torques)
+        } else {
+            String::new()
+        },
         if sup.ended_lost {
             " | ENDED WITH THE CONTROLLER LOST"
         } else {

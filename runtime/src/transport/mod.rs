@@ -39,7 +39,9 @@
 //! # Signals
 //!
 //! [`install_termination_handler`] (called by the processes first thing, and by the ports'
-//! construction) installs a SIGINT/SIGTERM handler (signal-hook) that only sets an atomic flag:
+//! construction) installs a SIGINT/SIGTERM/SIGHUP handler (signal-hook) that only sets an
+//! atomic flag (SIGHUP, a closed terminal, means what SIGTERM means), and follows the launcher's
+//! death ([`signals::LAUNCHER_PID_ENV`]: `PR_SET_PDEATHSIG`):
 //! the process no longer dies on the first signal, it polls [`termination_requested`], one
 //! relaxed atomic load, no lock. A second SIGINT ends the process at once (exit status 130).
 //! The handler has `SA_RESTART`, but the calls the loops block in are never restarted after a
