@@ -119,7 +119,7 @@ plant_cmd=("$bin/plant-proc" "${common_args[@]}" --cpu "$plant_cpu" --plant "$pl
 # every flag and value checked by the process that takes it, before anything starts
 "${ctrl_cmd[@]}" --check || exit 2
 "${plant_cmd[@]}" --check || exit 2
-rec_cmd=("$bin/pendulum-observe" record --domain "$domain" --out "$out/run.mcap" --run-dir "$out")
+rec_cmd=("$bin/pendulum-observe" record --domain "$domain" --out "$out/run.mcap" --run-dir "$out" --expect-cycles "$cycles")
 
 # cyclictest on the plant's CPU at the run's period and priority; $1 = before|after
 run_cyclictest() {

@@ -10,7 +10,7 @@ use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
 use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError, bounded};
 use runtime::report::{
     ControllerHistograms, ControllerInfo, ControllerReport, QpReport, prepare_out_dir,
-    write_histograms, write_json,
+    write_histograms_into,
 };
 
 /// Flags of `run`.
@@ -146,9 +146,33 @@ impl RunCmd {
                 .ok()
                 .and_then(|v| v.parse().ok()),
         };
+        let run_s = capacity as f64 * period_ns as f64 / 1e9;
+        // controller.json holds the whole design (its matrices grow with the horizon: MBs at
+        // a 1 ms period): twice its compact size for the pretty printing's indentation
+        let design_bytes = serde_json::to_vec(&d.report()).map_or(0, |v| v.len() as u64);
+        let need = runtime::results::Need::new()
+            .file(
+                "controller.json",
+                runtime::results::JSON_BYTES + 4 * design_bytes,
+            )
+            .file("config.controller.toml", runtime::results::CONFIG_BYTES)
+            .histograms(&["state_latency_ns", "compute_ns", "qp_sweeps"], run_s);
         if self.check {
+            if let Some(free) = runtime::results::free_bytes(&self.out)
+                && free < need.total()
+            {
+                return Err(UsageError(format!(
+                    "--out {}: the controller's results need up to {} KiB and the file system has {} KiB free: free some space or choose another --out",
+                    self.out.display(),
+                    need.total().div_ceil(1024),
+                    free / 1024
+                ))
+                .into());
+            }
             return Ok(());
         }
+        // the results' disk space, reserved before shared memory is touched (runtime::results)
+        let mut results = runtime::results::Results::reserve(&self.out, "controller", &need)?;
 
         let mut facts = runtime::lifecycle::rt_startup("controller", &self.rt.request());
         // warm the law's code and data once, then start from a clean state
@@ -213,7 +237,6 @@ impl RunCmd {
             &lp.hists.compute,
             &lp.hists.qp_sweeps,
         ];
-        write_histograms(out, &hists)?;
         let c = lp.counters;
         let histograms = ControllerHistograms {
             state_latency_ns: lp.hists.state_latency.summary(),
@@ -246,8 +269,13 @@ impl RunCmd {
             plant_on_this_host,
         };
         let report = ControllerReport::new(facts, c, histograms, outcome.time, interrupted, info);
-        write_json(&out.join("controller.json"), &report)?;
-        runtime::config::write_resolved(out, "controller")?;
+        // the small JSON first, every file attempted, each failure one line (runtime::results)
+        results.write_json("controller.json", &report);
+        runtime::config::write_resolved_into(&mut results, "controller");
+        write_histograms_into(&mut results, &hists);
+        for f in results.failures() {
+            eprintln!("controller-proc: error: {f}");
+        }
         eprintln!(
             "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped, {} law resumes on return after a loss{}; results in {}",
             c.cycles,
@@ -263,6 +291,7 @@ impl RunCmd {
         if let Some(e) = loop_error {
             return Err(e);
         }
+        results.finish()?;
         if c.nonfinite_torques > 0 {
             anyhow::bail!(
                 "the law computed {} torques that were not finite numbers; none was sent (the plant applied its safe torque on each) and the law was resumed from the plant's state each time; results in {}",

@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use runtime::cli::UsageError;
 use runtime::recording::{Options, RecorderCounters, Writer};
@@ -59,6 +59,22 @@ pub struct RecordCmd {
     /// Print the counts every N s (0: only at the end).
     #[arg(long, default_value_t = 0)]
     pub progress_s: u64,
+    /// Cycles the run will last (scripts/run.sh passes its --cycles): the disk space of a
+    /// recording that long (1.5 KiB per cycle + 1 MiB + one chunk) is reserved when the file
+    /// is created, before the recorder subscribes, so that it cannot fill the disk the run's
+    /// other results need; a file system without that much free space is refused with one
+    /// line (exit 2). 0: only the fixed part is reserved.
+    #[arg(long, default_value_t = 0)]
+    pub expect_cycles: u64,
+}
+
+/// One line on stderr that never panics (`eprintln!` panics when stderr cannot be written,
+/// e.g. a log file on a full disk; the recorder must still finish its file and exit).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($t)*);
+    }};
 }
 
 fn check_range(flag: &str, v: u64, lo: u64, hi: u64) -> Result<()> {
@@ -137,6 +153,10 @@ impl RecordCmd {
             &self.out,
             Options {
                 chunk_bytes: self.chunk_kib * 1024,
+                reserve_bytes: runtime::recording::reserve_for_cycles(
+                    self.expect_cycles,
+                    self.chunk_kib * 1024,
+                ),
             },
         )?;
         w.flush()?;
@@ -153,11 +173,17 @@ impl RecordCmd {
             while let Some(t) = tap.try_recv_torque()? {
                 torques.push(t);
             }
+            // a failed write (a full disk) ends the recording, never the recorder's exit path:
+            // the file is finished as far as it can be, the tap unsubscribed, the error told
+            let mut wrote = Ok(());
             while let Some(s) = tap.try_recv_state()? {
-                w.state(&s)?;
+                wrote = wrote.and_then(|()| w.state(&s));
             }
             for t in &torques {
-                w.torque(t)?;
+                wrote = wrote.and_then(|()| w.torque(t));
+            }
+            if let Err(e) = wrote {
+                break Some(format!("{e:#}"));
             }
             if stop {
                 break None;
@@ -181,7 +207,9 @@ impl RecordCmd {
                 ));
             }
             if now.duration_since(last_flush) >= Duration::from_millis(self.flush_ms) {
-                w.flush()?;
+                if let Err(e) = w.flush() {
+                    break Some(format!("{e:#}"));
+                }
                 last_flush = now;
             }
             // a SIGKILLed process's ports stay listed until its node is cleaned up
@@ -192,24 +220,25 @@ impl RecordCmd {
             if self.progress_s > 0
                 && now.duration_since(last_progress) >= Duration::from_secs(self.progress_s)
             {
-                eprintln!("{PROGRAM} record: {}", summary(&w.counters()));
+                say!("{PROGRAM} record: {}", summary(&w.counters()));
                 last_progress = now;
             }
             std::thread::sleep(poll);
         };
         let config = self.run_dir.as_deref().map(config_metadata);
-        let c = w
-            .finish(config)
-            .with_context(|| format!("finishing {}", self.out.display()))?;
+        let counted = w.counters();
+        let finished = w.finish(config);
         drop(tap);
-        eprintln!(
+        say!(
             "{PROGRAM} record: {}; in {}",
-            summary(&c),
+            summary(finished.as_ref().unwrap_or(&counted)),
             self.out.display()
         );
-        if let Some(f) = failure {
-            bail!(f);
+        match (failure, finished) {
+            (None, Ok(_)) => Ok(()),
+            (None, Err(e)) => Err(e),
+            (Some(f), Ok(_)) => bail!("{f} (the recording stopped there; the file is finished)"),
+            (Some(f), Err(e)) => bail!("{f}; then {e:#}"),
         }
-        Ok(())
     }
 }

@@ -16,9 +16,10 @@ use plant_proc::{
 use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError, bounded};
 use runtime::events::EventRing;
 use runtime::report::{
-    PlantHistograms, PlantInfo, PlantReport, SupervisorReport, prepare_out_dir, write_histograms,
-    write_json,
+    PlantHistograms, PlantInfo, PlantReport, SupervisorReport, prepare_out_dir,
+    write_histograms_into,
 };
+use runtime::results::{Need, Results};
 
 /// The plant of pendulum-rt: simulates the pendulum on an absolute-time schedule, publishes
 /// its state every period over iceoryx2 and applies the controller's torque (or a safe torque
@@ -300,9 +301,24 @@ pub fn run(cli: Cli) -> Result<bool> {
     // everything the user can get wrong is checked before shared memory is touched
     let cfg = config(&cli)?;
     prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;
+    let need = results_need(&cfg, !cli.no_probe);
     if cli.check {
+        // the same refusal as the reservation's, without creating the files
+        if let Some(free) = runtime::results::free_bytes(&cli.out)
+            && free < need.total()
+        {
+            return Err(UsageError(format!(
+                "--out {}: the plant's results need up to {} KiB and the file system has {} KiB free: free some space or choose another --out",
+                cli.out.display(),
+                need.total().div_ceil(1024),
+                free / 1024
+            ))
+            .into());
+        }
         return Ok(false);
     }
+    // the results' disk space, reserved before shared memory is touched (runtime::results)
+    let mut results = Results::reserve(&cli.out, "plant", &need)?;
 
     let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)
@@ -385,15 +401,13 @@ pub fn run(cli: Cli) -> Result<bool> {
         Some(Err(e)) => (false, Some(e)),
     };
 
-    // results, off the real-time path, whatever the loop's end
+    // results, off the real-time path, whatever the loop's end: the small JSON first, every
+    // file attempted, each failure one line (runtime::results)
     let out = &cli.out;
-    std::fs::write(out.join("trace.csv"), trace_csv(&lp.trace))
-        .with_context(|| format!("writing {}/trace.csv", out.display()))?;
     let mut hists: Vec<&runtime::hist::Hist> = lp.hist_list().to_vec();
     if let Some((h, _)) = &probe {
         hists.push(h);
     }
-    write_histograms(out, &hists)?;
     let c = lp.counters;
     let records: Vec<common::Record> = lp.trace.iter().map(|r| r.rec).collect();
     let metrics = Metrics::from_records(&records, cfg.plant.ts);
@@ -437,8 +451,13 @@ pub fn run(cli: Cli) -> Result<bool> {
         controller_on_this_host,
     };
     let report = PlantReport::new(facts, c, histograms, outcome.time, interrupted, info);
-    write_json(&out.join("plant.json"), &report)?;
-    runtime::config::write_resolved(out, "plant")?;
+    results.write_json("plant.json", &report);
+    runtime::config::write_resolved_into(&mut results, "plant");
+    write_histograms_into(&mut results, &hists);
+    results.write("trace.csv", trace_csv(&lp.trace).as_bytes());
+    for f in results.failures() {
+        eprintln!("plant-proc: error: {f}");
+    }
     if ended_lost {
         eprintln!(
             "plant-proc: warning: the run ended with the controller lost: {} cycles applied the safe state ({}); exit status 3",
@@ -466,5 +485,32 @@ pub fn run(cli: Cli) -> Result<bool> {
             out.display()
         )));
     }
+    results.finish()?;
     Ok(ended_lost)
+}
+
+/// Upper bounds of every file the plant writes (see [`runtime::results`]): its JSON report
+/// with up to [`plant_proc::MAX_EVENTS`] supervision events, its resolved config, the
+/// histograms' `.hgrm`/`.hlog` (the probe's too unless `--no-probe`), and the trace.
+fn results_need(cfg: &PlantConfig, probe: bool) -> Need {
+    use runtime::results::{CONFIG_BYTES, JSON_BYTES};
+    let run_s = cfg.capacity as f64 * cfg.period_ns as f64 / 1e9;
+    let mut hists = vec![
+        "wake_lateness_ns",
+        "period_jitter_ns",
+        "torque_latency_ns",
+        "round_trip_ns",
+    ];
+    if probe {
+        hists.push("probe_wake_lateness_ns");
+    }
+    let columns = plant_proc::TRACE_HEADER.split(',').count() as u64;
+    Need::new()
+        .file(
+            "plant.json",
+            JSON_BYTES + plant_proc::MAX_EVENTS as u64 * 256,
+        )
+        .file("config.plant.toml", CONFIG_BYTES)
+        .histograms(&hists, run_s)
+        .csv("trace.csv", cfg.capacity as u64, columns)
 }

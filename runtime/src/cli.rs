@@ -2,6 +2,8 @@
 //! contract with users and scripts: add, never rename. Also the usage-error type (exit status 2)
 //! and the one-line rendering of clap's errors.
 
+use std::io::Write as _;
+
 use clap::{Args, ValueEnum};
 use nalgebra::{Matrix2, Vector2};
 
@@ -110,7 +112,9 @@ pub fn exit_status(name: &str, result: anyhow::Result<()>) -> std::process::Exit
             let usage = e.downcast_ref::<UsageError>().is_some()
                 || e.downcast_ref::<DesignError>().is_some();
             let msg = format!("{e:#}").replace('\n', " ");
-            eprintln!("{name}: error: {msg}");
+            // never panics on a stderr that cannot be written (a log file on a full disk)
+            let mut err = std::io::stderr().lock();
+            let _ = writeln!(err, "{name}: error: {msg}");
             // an iceoryx2 failure: its own name on a second, indented line, for bug reports
             let port = e.chain().find_map(|c| {
                 c.downcast_ref::<crate::transport::PortError>().or_else(|| {
@@ -119,7 +123,7 @@ pub fn exit_status(name: &str, result: anyhow::Result<()>) -> std::process::Exit
                 })
             });
             if let Some(p) = port {
-                eprintln!("    (iceoryx2: {})", p.iceoryx2);
+                let _ = writeln!(err, "    (iceoryx2: {})", p.iceoryx2);
             }
             std::process::ExitCode::from(if usage { 2 } else { 1 })
         }

@@ -200,7 +200,15 @@ pub fn resolved_text() -> Option<&'static str> {
     RESOLVED.get().map(String::as_str)
 }
 
-/// Writes `DIR/config.<section>.toml` from the recorded settings (nothing if none).
+/// Writes `config.<section>.toml` into `results` from the recorded settings (nothing if none).
+pub fn write_resolved_into(results: &mut crate::results::Results, section: &str) {
+    if let Some(text) = resolved_text() {
+        results.write(&format!("config.{section}.toml"), text.as_bytes());
+    }
+}
+
+/// Writes the resolved settings of this process (see [`set_resolved`]) to
+/// `DIR/config.<section>.toml`, if they were recorded.
 pub fn write_resolved(dir: &Path, section: &str) -> anyhow::Result<()> {
     if let Some(text) = resolved_text() {
         let p = dir.join(format!("config.{section}.toml"));

@@ -526,6 +526,16 @@ pub fn percentile_rows(h: &Histogram<u64>) -> Vec<(u64, f64, u64)> {
 /// the `#[StartTime]` header (the wall-clock time at which the earliest histogram was created);
 /// the max column is in ns. Values beyond the raw capacity are noted in a comment.
 pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
+    let buf = hlog_set_bytes(hists)?;
+    let mut f = std::fs::File::create(path)
+        .with_context(|| format!("creating interval log {}", path.display()))?;
+    f.write_all(&buf)
+        .with_context(|| format!("writing interval log {}", path.display()))?;
+    Ok(())
+}
+
+/// The interval log of `hists` as [`write_hlog_set`] writes it, in memory.
+pub fn hlog_set_bytes(hists: &[&Hist]) -> Result<Vec<u8>> {
     let base = hists
         .iter()
         .min_by_key(|h| h.start_ns)
@@ -590,11 +600,7 @@ pub fn write_hlog_set(path: &Path, hists: &[&Hist]) -> Result<()> {
             }
         }
     }
-    let mut f = std::fs::File::create(path)
-        .with_context(|| format!("creating interval log {}", path.display()))?;
-    f.write_all(&buf)
-        .with_context(|| format!("writing interval log {}", path.display()))?;
-    Ok(())
+    Ok(buf)
 }
 
 #[cfg(test)]

@@ -25,6 +25,7 @@ pub mod liveness;
 #[cfg(feature = "recording")]
 pub mod recording;
 pub mod report;
+pub mod results;
 pub mod rt;
 pub mod rtalloc;
 pub mod trace;

@@ -41,7 +41,7 @@ pub use counters::RecorderCounters;
 pub use msgs::{STATE_SCHEMA, StateMsg, TIMING_SCHEMA, TORQUE_SCHEMA, TimingMsg, TorqueMsg};
 pub use pair::Pairer;
 pub use read::{Recording, read};
-pub use write::{Options, Writer};
+pub use write::{BYTES_PER_CYCLE, Options, Writer, reserve_for_cycles};
 
 /// Topic of the state samples.
 pub const STATE_TOPIC: &str = "/pendulum/state";

@@ -19,19 +19,49 @@ use super::{RECORDER_METADATA, STATE_TOPIC, TIMING_TOPIC, TORQUE_TOPIC};
 pub struct Options {
     /// Target size of one chunk (bytes, uncompressed): the writer's memory for messages.
     pub chunk_bytes: u64,
+    /// Disk space reserved for the file when it is created (bytes, `fallocate` with
+    /// `FALLOC_FL_KEEP_SIZE`, see [`crate::results`]); what is not used is returned at
+    /// [`Writer::finish`]. 0: nothing reserved. [`reserve_for_cycles`] computes it.
+    pub reserve_bytes: u64,
 }
 
 impl Default for Options {
     fn default() -> Self {
         Self {
             chunk_bytes: 256 * 1024,
+            reserve_bytes: 0,
         }
+    }
+}
+
+/// Upper bound of the recording's bytes per answered cycle: a state, a torque and a timing
+/// message with their record headers and their share of the chunk and message indexes (745 B
+/// measured per cycle, uncompressed, 1000 cycles at 100 ms: `docs/results/warm/recorder-ab`),
+/// doubled.
+pub const BYTES_PER_CYCLE: u64 = 1536;
+
+/// The reservation for a recording of `cycles` cycles: [`BYTES_PER_CYCLE`] each, plus 1 MiB
+/// for the header, schemas, metadata and summary and one chunk of `chunk_bytes` in flight.
+pub fn reserve_for_cycles(cycles: u64, chunk_bytes: u64) -> u64 {
+    (1 << 20) + chunk_bytes + cycles.saturating_mul(BYTES_PER_CYCLE)
+}
+
+/// An MCAP error as one line: the path, and for an I/O error the system's own message with its
+/// errno (`No space left on device (os error 28)`), which the MCAP error's text leaves out.
+fn describe(path: &Path, what: &str, e: &mcap::McapError) -> anyhow::Error {
+    match e {
+        mcap::McapError::Io(io) => anyhow::anyhow!("{what} {}: {io}", path.display()),
+        other => anyhow::anyhow!("{what} {}: {other}", path.display()),
     }
 }
 
 /// Appends state and torque samples to an MCAP file (see the [module docs](super)).
 pub struct Writer {
     w: mcap::Writer<BufWriter<File>>,
+    /// The file's path, for the errors.
+    path: std::path::PathBuf,
+    /// A second descriptor of the file and the bytes reserved for it (returned at the end).
+    reserved: Option<(File, u64)>,
     state_ch: u16,
     torque_ch: u16,
     timing_ch: u16,
@@ -54,13 +84,37 @@ impl std::fmt::Debug for Writer {
 }
 
 fn mcap_err(path: &Path) -> impl Fn(mcap::McapError) -> anyhow::Error + '_ {
-    move |e| anyhow::anyhow!("writing {}: {e}", path.display())
+    move |e| describe(path, "writing", &e)
 }
 
 impl Writer {
     /// Creates `path` (truncating it) and writes the header, schemas and channels.
     pub fn create(path: &Path, opts: Options) -> Result<Self> {
         let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut reserved = None;
+        if opts.reserve_bytes > 0 {
+            let kib = opts.reserve_bytes.div_ceil(1024);
+            let free = crate::results::free_bytes(path.parent().unwrap_or(Path::new(".")))
+                .map_or("unknown".into(), |b| format!("{} KiB", b / 1024));
+            match crate::results::reserve_file(&f, opts.reserve_bytes) {
+                Ok(true) => {
+                    reserved = Some((
+                        f.try_clone()
+                            .with_context(|| format!("duplicating {}", path.display()))?,
+                        opts.reserve_bytes,
+                    ))
+                }
+                Ok(false) => {}
+                Err(e) => {
+                    drop(f);
+                    let _ = std::fs::remove_file(path);
+                    anyhow::bail!(crate::cli::UsageError(format!(
+                        "--out {}: the recording needs up to {kib} KiB and the file system has {free} free ({e}): free some space, choose another --out, or run without the recorder (--no-record)",
+                        path.display()
+                    )));
+                }
+            }
+        }
         let e = mcap_err(path);
         let mut w = mcap::WriteOptions::new()
             .compression(None)
@@ -83,6 +137,8 @@ impl Writer {
             i128::from(crate::clock::realtime_ns()) - i128::from(crate::clock::now_ns());
         Ok(Self {
             w,
+            path: path.to_path_buf(),
+            reserved,
             state_ch,
             torque_ch,
             timing_ch,
@@ -119,7 +175,7 @@ impl Writer {
                 },
                 &self.buf,
             )
-            .map_err(|e| anyhow::anyhow!("writing a message: {e}"))
+            .map_err(|e| describe(&self.path, "writing a message to", &e))
     }
 
     /// Records a state sample (a rehearsal is only counted).
@@ -150,13 +206,14 @@ impl Writer {
     pub fn flush(&mut self) -> Result<()> {
         self.w
             .flush()
-            .map_err(|e| anyhow::anyhow!("flushing the recording: {e}"))
+            .map_err(|e| describe(&self.path, "flushing", &e))
     }
 
     /// Writes the metadata records (`config`: the `pendulum.config` entries, if any; the
     /// recorder's counters) and the summary, and closes the file.
     pub fn finish(mut self, config: Option<BTreeMap<String, String>>) -> Result<RecorderCounters> {
-        let err = |e: mcap::McapError| anyhow::anyhow!("finishing the recording: {e}");
+        let path = self.path.clone();
+        let err = |e: mcap::McapError| describe(&path, "finishing", &e);
         if let Some(c) = config {
             self.w
                 .write_metadata(&mcap::records::Metadata {
@@ -172,6 +229,10 @@ impl Writer {
             })
             .map_err(err)?;
         self.w.finish().map_err(err)?;
+        if let Some((f, reserved)) = &self.reserved {
+            let used = f.metadata().map_or(*reserved, |m| m.len());
+            crate::results::release_unused(f, used, *reserved);
+        }
         Ok(self.counters())
     }
 }

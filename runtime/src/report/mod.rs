@@ -212,6 +212,20 @@ pub fn write_histograms(dir: &Path, hists: &[&Hist]) -> Result<()> {
     Ok(())
 }
 
+/// Writes the `.hgrm` and `.hlog` of each histogram into `results` (each file attempted; the
+/// failures are recorded there).
+pub fn write_histograms_into(results: &mut crate::results::Results, hists: &[&Hist]) {
+    for h in hists {
+        results.write(&format!("{}.hgrm", h.name()), h.hgrm_string().as_bytes());
+        match crate::hist::hlog_set_bytes(&[h]) {
+            Ok(b) => {
+                results.write(&format!("{}.hlog", h.name()), &b);
+            }
+            Err(e) => results.failed(format!("building {}.hlog: {e:#}", h.name())),
+        }
+    }
+}
+
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
