@@ -79,11 +79,9 @@ fn unprivileged_apply_does_not_fail() {
 }
 
 #[test]
+#[ignore = "needs root (SCHED_FIFO, mlockall)"]
 fn privileged_apply_reads_back_what_was_asked() {
-    if !is_root() {
-        eprintln!("skipped: needs root");
-        return;
-    }
+    assert!(is_root(), "this test needs root (SCHED_FIFO, mlockall)");
     let g = run_child(false);
     eprintln!("privileged: {g:?}");
     assert_eq!(g.policy, "SCHED_FIFO", "{g:?}");

@@ -16,9 +16,10 @@
 //! - [`bad_flags_and_no_terminal_are_usage_errors`]: no tmux needed.
 //!
 //! Needs `tmux`: on a machine without it the test installs the Debian package itself
-//! (`apt-get`, as root or through `sudo -n`), and if that fails it says so on stderr and
-//! skips (CI installs it: `.ci/run`). No timing is asserted: every wait polls the screen up
-//! to a generous deadline.
+//! (`apt-get`, as root or through `sudo -n`). The two tests that need it are `#[ignore]`d;
+//! under `--include-ignored` (the README's and CI's test command) a machine where tmux
+//! cannot be had fails them with the reason. No timing is asserted: every wait polls the
+//! screen up to a generous deadline.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -32,15 +33,15 @@ struct Tmux {
 }
 
 impl Tmux {
-    /// A tmux server of its own, or `None` (with the reason on stderr) without tmux.
-    fn new(test: &str, socket: &str) -> Option<Self> {
+    /// A tmux server of its own; without tmux (and no way to install it) the test fails with
+    /// the reason (the tests that need it are `#[ignore]`d for that).
+    fn new(test: &str, socket: &str) -> Self {
         if let Err(e) = ensure_installed("tmux", "tmux") {
-            eprintln!("{test}: skipped: {e}");
-            return None;
+            panic!("{test}: cannot run here: {e}");
         }
-        Some(Self {
+        Self {
             socket: socket.to_string(),
-        })
+        }
     }
 
     fn run(&self, args: &[&str]) -> Output {
@@ -182,13 +183,11 @@ fn counter(screen: &str, label: &str) -> Option<u64> {
 }
 
 #[test]
+#[ignore = "needs tmux (the test installs the Debian package as root or through sudo -n)"]
 fn shows_a_live_pair_and_leaves_it_undisturbed() {
     const TEST: &str = "monitor live";
     let (domain, out) = scratch("monitor");
-    let Some(tmux) = Tmux::new(TEST, &domain) else {
-        let _ = std::fs::remove_dir_all(&out);
-        return;
-    };
+    let tmux = Tmux::new(TEST, &domain);
     let mon = out.join("mon");
     std::fs::create_dir_all(&mon).unwrap();
     let (script, result) =
@@ -318,13 +317,11 @@ fn monitor_pid(tmux: &Tmux, session: &str) -> Option<i32> {
 }
 
 #[test]
+#[ignore = "needs tmux (the test installs the Debian package as root or through sudo -n)"]
 fn waits_for_the_pair_and_leaves_on_sigterm_or_after_wait_s() {
     const TEST: &str = "monitor waiting";
     let (domain, out) = scratch("monitor-wait");
-    let Some(tmux) = Tmux::new(TEST, &domain) else {
-        let _ = std::fs::remove_dir_all(&out);
-        return;
-    };
+    let tmux = Tmux::new(TEST, &domain);
     let (script, result) = monitor_script(&out, &["--domain", &domain, "--wait-s", "0"], true);
     tmux.start("wait", &script);
     let waiting = format!("waiting for the pair in domain {domain}");

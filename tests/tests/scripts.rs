@@ -222,6 +222,7 @@ fn run_sh_refuses_a_bad_out_with_one_line_and_status_2() {
 }
 
 #[test]
+#[ignore = "needs cyclictest (the test installs Debian's rt-tests as root or through sudo -n)"]
 fn run_sh_with_cyclictest_puts_the_plant_and_the_probe_beside_cyclictest_of_the_same_minutes() {
     // cyclictest (Debian rt-tests): installed here if missing, as .ci/run does
     integration_tests::ensure_installed("cyclictest", "rt-tests").unwrap_or_else(|e| panic!("{e}"));

@@ -5,8 +5,10 @@
 //!
 //! Needs root (network and mount namespaces) and the tunnel binary `iox2-link-tunnel-zenoh`
 //! (0.10.0): `$IOX2_LINK_TUNNEL_ZENOH`, else `<target>/tools/zenoh-tunnel/bin/` (where
-//! `.ci/run` installs it), else PATH. Without them each test prints why it did not run, on
-//! stderr, and returns: `.ci/run` runs as root and installs the tunnel, so CI runs them.
+//! `.ci/run` installs it), else PATH. The tests that need them are `#[ignore]`d, so a plain
+//! `cargo test` lists them as ignored; with `--include-ignored` (the README's and CI's test
+//! command: `.ci/run` runs as root and installs the tunnel) a machine without them fails each
+//! with the reason, never passes it silently.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -69,18 +71,17 @@ fn tunnel() -> Result<PathBuf, String> {
         })
 }
 
-/// The turn of one two-host test (they run one at a time) and the tunnel binary, or `None`
-/// after printing on stderr why the two-host tests cannot run here.
-fn ready() -> Option<(std::sync::MutexGuard<'static, ()>, PathBuf)> {
+/// The turn of one two-host test (they run one at a time) and the tunnel binary. A machine
+/// that cannot run them (not root, no namespaces, no tunnel) fails the test with the reason:
+/// the tests are `#[ignore]`d for that, and `--include-ignored` (the README's and CI's test
+/// command) means "this machine has what they need".
+fn ready() -> (std::sync::MutexGuard<'static, ()>, PathBuf) {
     let turn = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     match tunnel() {
-        Ok(t) => Some((turn, t)),
-        Err(why) => {
-            eprintln!("two_hosts: skipped: {why}");
-            None
-        }
+        Ok(t) => (turn, t),
+        Err(why) => panic!("two_hosts: cannot run here: {why}"),
     }
 }
 
@@ -158,10 +159,9 @@ fn text(o: &Output) -> String {
 }
 
 #[test]
+#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
 fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
-    let Some((_one, tunnel)) = ready() else {
-        return;
-    };
+    let (_one, tunnel) = ready();
     let args = ["--cycles", "100", "--period-ms", "100"];
     // the local loop, same law and settings (no rehearsal, as across the tunnel)
     let local = out_dir("local");
@@ -246,10 +246,9 @@ fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
 }
 
 #[test]
+#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
 fn a_plant_killed_on_its_host_ends_the_remote_controller_by_its_silence() {
-    let Some((_one, tunnel)) = ready() else {
-        return;
-    };
+    let (_one, tunnel) = ready();
     let out = out_dir("kill");
     let child = two_hosts_command(
         &tunnel,
@@ -300,10 +299,9 @@ fn round_trip(dir: &std::path::Path, q: &str) -> u64 {
 }
 
 #[test]
+#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
 fn a_delay_of_5_ms_each_way_shifts_the_round_trip_by_twice_that_and_misses_no_deadline() {
-    let Some((_one, tunnel)) = ready() else {
-        return;
-    };
+    let (_one, tunnel) = ready();
     let args = ["--cycles", "100", "--period-ms", "100", "--law", "ppid"];
     let plain = out_dir("plain");
     let o = two_hosts(&tunnel, &plain, &args);
@@ -373,10 +371,9 @@ fn a_delay_of_5_ms_each_way_shifts_the_round_trip_by_twice_that_and_misses_no_de
 }
 
 #[test]
+#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
 fn a_one_second_link_cut_is_a_controller_loss_and_the_controller_returns_bumplessly() {
-    let Some((_one, tunnel)) = ready() else {
-        return;
-    };
+    let (_one, tunnel) = ready();
     let out = out_dir("cut");
     // the loop starts about 1 s after the hosts (the plant waits for its controller first);
     // the cut at 5 s falls on the settled pendulum, around cycle 40
@@ -540,13 +537,11 @@ fn on_host_of(
 /// controller counted publishers on `pendulum/state`, which across hosts are the bridge's) the
 /// controller ended in the gap and the plant held its safe state to the end.
 #[test]
+#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
 fn a_controller_outlives_its_tunnel_killed_and_restarted_and_the_plant_takes_it_back() {
-    let Some((_one, tunnel)) = ready() else {
-        return;
-    };
+    let (_one, tunnel) = ready();
     if let Err(why) = integration_tests::ensure_installed("nsenter", "util-linux") {
-        eprintln!("two_hosts: skipped: {why}");
-        return;
+        panic!("two_hosts: cannot run here: {why}");
     }
     let out = out_dir("tunnel-restart");
     // the recorder runs inside host B, which mounts its own /tmp: a binary under /tmp (a
