@@ -51,6 +51,8 @@ enum Command {
 static ALLOC: runtime::rtalloc::RtAlloc = runtime::rtalloc::RtAlloc;
 
 fn main() -> ExitCode {
+    // iceoryx2's log messages as one line each, counted on the loop thread
+    runtime::iox2log::install("controller-proc");
     let cli: Cli = runtime::cli::parse_or_exit("controller-proc");
     let result = match cli.command {
         Command::Design(c) => c.run(),

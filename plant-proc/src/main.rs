@@ -12,6 +12,8 @@ use std::process::ExitCode;
 static ALLOC: runtime::rtalloc::RtAlloc = runtime::rtalloc::RtAlloc;
 
 fn main() -> ExitCode {
+    // iceoryx2's log messages as one line each, counted on the loop thread
+    runtime::iox2log::install("plant-proc");
     let cli: app::Cli = runtime::cli::parse_or_exit("plant-proc");
     match app::run(cli) {
         // the run ended with the controller lost: the results are written, the status says so

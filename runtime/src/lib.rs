@@ -20,6 +20,7 @@ pub mod config;
 pub mod events;
 pub mod files;
 pub mod hist;
+pub mod iox2log;
 pub mod lifecycle;
 pub mod liveness;
 #[cfg(feature = "recording")]

@@ -132,6 +132,7 @@ impl RtSection {
         let cpu0 = crate::clock::thread_cpu_ns();
         let wall0 = crate::clock::now_ns();
         crate::rtalloc::enable_pool_for_this_thread();
+        crate::iox2log::set_in_loop(true);
         let window = Some(crate::activity::Window::start(
             crate::activity::rt_thread_name(process),
         ));
@@ -148,6 +149,7 @@ impl RtSection {
             return;
         };
         self.time.activity = window.stop();
+        crate::iox2log::set_in_loop(false);
         crate::rtalloc::disable_pool_for_this_thread();
         self.time.wall_ns = crate::clock::now_ns().saturating_sub(self.wall0);
         self.time.cpu_ns = crate::clock::thread_cpu_ns().saturating_sub(self.cpu0);
@@ -233,8 +235,16 @@ pub fn drive<L: RtLoop>(
     lp.warm_up()?;
     prepare(lp)?;
     let section = RtSection::enter(facts.process);
+    let logged_before = crate::iox2log::loop_messages();
     let end = lp.run();
     let time = section.finish();
+    let logged = crate::iox2log::loop_messages() - logged_before;
+    if logged > 0 {
+        eprintln!(
+            "{}-proc: note: iceoryx2 logged {logged} messages on the loop thread during the loop (counted there, not printed: crate::iox2log)",
+            facts.process
+        );
+    }
     lp.close();
     Ok(LoopOutcome {
         end: Some(end),
