@@ -153,6 +153,52 @@ pub enum TransportError {
         /// Its owner's uid.
         owner: u32,
     },
+    /// The domain's node-counter segment exists but is not this user's owner-only file
+    /// ([`super::node`]): another user may have planted it, or can write it.
+    #[error(
+        "domain {domain}: refusing {}: the node-counter segment is owned by {} with mode {mode:04o}, not this user's owner-only file (another user could overwrite it and lock the pair out of recovery); {}",
+        path.display(),
+        user_name(*owner),
+        if *owner == crate::files::euid() {
+            format!("remove it (`controller-proc clean --domain {domain}`)")
+        } else {
+            "choose another --domain".to_string()
+        }
+    )]
+    OpenNodeCounter {
+        /// The domain.
+        domain: String,
+        /// The segment's path in /dev/shm.
+        path: PathBuf,
+        /// Its owner's uid.
+        owner: u32,
+        /// Its permission bits (`mode & 0o7777`).
+        mode: u32,
+    },
+    /// Creating (or inspecting) the owner-only node-counter segment failed ([`super::node`]).
+    #[error("domain {domain}: creating the owner-only node-counter segment {}: {detail}", path.display())]
+    NodeCounter {
+        /// The domain.
+        domain: String,
+        /// The segment's path in /dev/shm.
+        path: PathBuf,
+        /// iceoryx2's or the system's error.
+        detail: String,
+    },
+    /// After a node was created, a file of this user with the domain's prefix is open to group
+    /// or others ([`super::node`]): iceoryx2 created a file this program does not pre-create.
+    #[error(
+        "domain {domain}: refusing to run: {} is open to other users (mode {mode:04o}); iceoryx2 created a shared file this program does not make owner-only (a changed file name in a new iceoryx2?), and another user could overwrite it",
+        path.display()
+    )]
+    OpenToOthers {
+        /// The domain.
+        domain: String,
+        /// The file.
+        path: PathBuf,
+        /// Its permission bits (`mode & 0o7777`).
+        mode: u32,
+    },
     /// Creating the node, a service or a port failed: the translated message.
     #[error(transparent)]
     Port(PortError),

@@ -8,7 +8,9 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::node::{CreationLock, create_node_with, remove_domain_segment_if_unused};
+use super::node::{
+    CreationLock, create_node_with, remove_domain_segment_if_unused, remove_open_node_counter,
+};
 use super::{TransportError, domain_config, domain_prefix, validate_domain};
 
 /// Files of `domain` that still exist: entries of `/dev/shm` and (recursively) of the iceoryx2
@@ -144,6 +146,9 @@ pub fn clean_domain(domain: &str) -> Result<Cleaned, TransportError> {
         });
     }
     let before = leftover_files(domain);
+    // a node-counter segment of ours open to others (left by an older build) is refused by
+    // the node creation below: removed first, as nobody uses the domain
+    remove_open_node_counter(domain, &domain_config(domain)?);
     cleanup_domain(domain)?;
     let me = crate::files::euid();
     let mut rest = leftover_files(domain);
