@@ -1,5 +1,6 @@
 //! Safe among other users and after crashes: the clean-up command, squatted file names, a
-//! small memory-lock limit, and root and non-root runs one after the other. The tests that
+//! small memory-lock limit, root and non-root runs one after the other, and another user
+//! attacking every file of a live domain through a controller takeover. The tests that
 //! need a second local user create one when running as root and are skipped, with a printed
 //! reason, otherwise. They run one at a time (they share the two CPUs).
 
@@ -222,4 +223,162 @@ fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
     assert_eq!(String::from_utf8_lossy(&r.stdout).trim(), "0 0", "{err}");
     root_run("mixed-root-2");
     let _ = Stdio::null();
+}
+
+/// The attacker's shell script (run as the other user): until `$STOP` exists, each round takes
+/// every file of the domain (`/dev/shm/iox2.$DOMAIN.*`, and the paths in `$LIST`, which the
+/// test refreshes: the private root's files the other user cannot list) and tries to open it
+/// for writing, truncate it, overwrite it, unlink it, and replace it (rename a file of its own
+/// over it); for a directory, to create a file in it and to remove it. Prints every success
+/// (`GOT <op> <path>`) and at the end `attempts N successes M`.
+const ATTACK: &str = r#"
+a=0; s=0
+try() { a=$((a+1)); if "$@" 2>/dev/null; then s=$((s+1)); echo "GOT $*"; fi; }
+wr() { true > "$1"; }
+rw() { true 3<>"$1"; }
+ow() { dd if=/dev/urandom of="$1" bs=16 count=1 conv=notrunc status=none; }
+rp() { t="/dev/shm/.attack.$$"; echo x > "$t" && mv -f -T "$t" "$1"; r=$?; rm -f "$t"; return $r; }
+mk() { true > "$1/attack.$$"; }
+while [ ! -e "$STOP" ]; do
+  for f in /dev/shm/iox2."$DOMAIN".* $(cat "$LIST" 2>/dev/null); do
+    [ -e "$f" ] || [ -L "$f" ] || continue
+    if [ -d "$f" ]; then
+      try mk "$f"; try rmdir "$f"
+    else
+      try rw "$f"; try ow "$f"; try truncate -s 0 "$f"; try wr "$f"; try rm -f "$f"; try rp "$f"
+    fi
+  done
+  sleep 0.05
+done
+echo "attempts $a successes $s"
+"#;
+
+#[test]
+#[ignore = "needs root to create a second local user"]
+fn another_user_cannot_touch_a_live_domain_and_a_replacement_controller_takes_over() {
+    let _s = serial();
+    assert!(
+        is_root(),
+        "this test needs root (it creates a second local user); run it as root"
+    );
+    let (user, _) = other_user().expect("a second local user (useradd)");
+    let (domain, out) = scratch("attack");
+    let (c1o, c2o) = (out.join("c1"), out.join("c2"));
+    for d in [&c1o, &c2o] {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let (list, stop) = (out.join("targets"), out.join("stop"));
+    std::fs::write(&list, "").unwrap();
+    let (pb, cb) = binaries();
+    let spawn = |bin: &Path, sub: &[&str], o: &Path, cpu: &str, args: &[&str]| {
+        Command::new(bin)
+            .args(sub)
+            .args(["--domain", &domain, "--out", o.to_str().unwrap()])
+            .args(["--cpu", cpu, "--priority", "80", "--period-ms", "20"])
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn")
+    };
+    let ctrl = |o: &Path| spawn(cb, &["run"], o, "1", &["--cycles", "0"]);
+    let c1 = ctrl(&c1o);
+    let p = spawn(
+        pb,
+        &[],
+        &out,
+        "0",
+        &[
+            "--cycles",
+            "600",
+            "--on-loss",
+            "hold",
+            "--controller-loss-ms",
+            "300",
+        ],
+    );
+    std::thread::sleep(Duration::from_secs(2));
+    // every file and directory of the live domain, /dev/shm and the private root, refreshed
+    // while the attack runs (the replacement controller makes new ones)
+    let refresh = || {
+        let mut paths: Vec<String> = runtime::transport::leftover_files(&domain)
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+        if let Ok(root) = runtime::files::private_root() {
+            paths.push(root.display().to_string().trim_end_matches('/').to_string());
+        }
+        let _ = std::fs::write(&list, paths.join("\n"));
+    };
+    refresh();
+    let attacker = Command::new("runuser")
+        .args(["-u", &user, "--", "sh", "-c", ATTACK])
+        .env("DOMAIN", &domain)
+        .env("LIST", &list)
+        .env("STOP", &stop)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("runuser");
+    std::thread::sleep(Duration::from_secs(2));
+    refresh();
+    // SAFETY: kill(2) on a child we own.
+    unsafe { libc::kill(c1.id() as libc::pid_t, libc::SIGKILL) };
+    let _ = c1.wait_with_output();
+    std::thread::sleep(Duration::from_millis(500));
+    let c2 = ctrl(&c2o);
+    for _ in 0..10 {
+        std::thread::sleep(Duration::from_millis(300));
+        refresh();
+    }
+    // stopped before the pair ends: a write to a name the pair has just removed would create
+    // a file of the attacker's (a squat for the next run, not the point here)
+    std::fs::write(&stop, "").unwrap();
+    let ao = attacker.wait_with_output().expect("attacker");
+    let (po, co) = wait_pair(p, c2);
+    let report = String::from_utf8_lossy(&ao.stdout).into_owned();
+    let l = logs(&po, &co);
+    let counts = report
+        .lines()
+        .find_map(|x| {
+            let f: Vec<&str> = x.split_whitespace().collect();
+            (f.len() == 4 && f[0] == "attempts")
+                .then(|| (f[1].parse::<u64>().unwrap(), f[3].parse::<u64>().unwrap()))
+        })
+        .unwrap_or_else(|| panic!("no count from the attacker: {report}"));
+    eprintln!(
+        "attacker ({user}): {} attempts, {} got through",
+        counts.0, counts.1
+    );
+    for g in report.lines().filter(|x| x.starts_with("GOT")).take(20) {
+        eprintln!("  {g}");
+    }
+    assert!(counts.0 > 100, "the attack ran: {report}");
+    let pj = read_json(&out.join("plant.json"));
+    let s = &pj["info"]["supervisor"];
+    eprintln!(
+        "plant: exit {:?}, takeovers {}, controller losses {}",
+        po.status.code(),
+        s["takeovers"],
+        s["controller_losses"]
+    );
+    assert_eq!(counts.1, 0, "the other user got through:\n{report}\n{l}");
+    assert_eq!(
+        po.status.code(),
+        Some(0),
+        "the plant ended under control\n{l}"
+    );
+    assert!(s["takeovers"].as_u64() >= Some(1), "{s}\n{l}");
+    let text = std::fs::read_to_string(out.join("trace.csv")).expect("trace.csv");
+    let (h, rows) = parse_csv(&text);
+    let col = |n: &str| h.iter().position(|c| c == n).expect(n);
+    let last = rows.last().expect("a trace row");
+    assert!(
+        (last[col("theta")] - last[col("r")]).abs() < 0.02,
+        "the pendulum is balanced at the end: theta {} r {}\n{l}",
+        last[col("theta")],
+        last[col("r")]
+    );
+    let left = runtime::transport::leftover_files(&domain);
+    assert!(left.is_empty(), "files left: {left:?}");
 }
