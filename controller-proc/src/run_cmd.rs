@@ -146,6 +146,11 @@ impl RunCmd {
         if self.check {
             return Ok(());
         }
+        // /dev/shm must hold every segment this process maps, before one is touched; a SIGBUS
+        // that still comes (set-up or loop) is one line
+        runtime::shm::check_need(&self.rt.domain, size_of::<common::wire::TorqueSample>())?;
+        runtime::shm::install_sigbus_handler("controller-proc")
+            .context("installing the SIGBUS handler")?;
 
         let mut facts = runtime::lifecycle::rt_startup("controller", &self.rt.request());
         // warm the law's code and data once, then start from a clean state

@@ -303,6 +303,10 @@ pub fn run(cli: Cli) -> Result<bool> {
     if cli.check {
         return Ok(false);
     }
+    // /dev/shm must hold every segment this process maps, before one is touched; a SIGBUS
+    // that still comes (set-up or loop) is one line
+    runtime::shm::check_need(&cli.rt.domain, size_of::<common::wire::StateSample>())?;
+    runtime::shm::install_sigbus_handler("plant-proc").context("installing the SIGBUS handler")?;
 
     let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)

@@ -27,6 +27,7 @@ pub mod recording;
 pub mod report;
 pub mod rt;
 pub mod rtalloc;
+pub mod shm;
 pub mod trace;
 pub mod transport;
 

@@ -232,6 +232,8 @@ pub fn drive<L: RtLoop>(
     lp.watch_peer(watch.events());
     lp.warm_up()?;
     prepare(lp)?;
+    // a SIGBUS from here on is told as one in the loop (crate::shm)
+    crate::shm::entering_loop();
     let section = RtSection::enter(facts.process);
     let end = lp.run();
     let time = section.finish();

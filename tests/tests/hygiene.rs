@@ -382,3 +382,86 @@ fn another_user_cannot_touch_a_live_domain_and_a_replacement_controller_takes_ov
     let left = runtime::transport::leftover_files(&domain);
     assert!(left.is_empty(), "files left: {left:?}");
 }
+
+#[test]
+#[ignore = "needs root for a mount namespace with a small /dev/shm"]
+fn a_dev_shm_too_small_is_refused_before_any_segment_with_need_and_free() {
+    let _s = serial();
+    assert!(
+        is_root(),
+        "this test needs root (unshare -m, mount); run it as root"
+    );
+    let (pb, cb) = binaries();
+    let (domain, out) = scratch("shm64");
+    let o = out.display();
+    let (pb, cb) = (pb.display(), cb.display());
+    // each process alone, then the listing of that /dev/shm (hidden from the rest of the
+    // machine: a private mount namespace)
+    let script = format!(
+        "mount -t tmpfs -o size=64k tmpfs /dev/shm || exit 9; \
+         timeout 20 {pb} --domain {domain} --out {o}/p --cycles 50 --period-ms 20 --priority 80 --cpu 0 --peer-timeout-s 3 2>{o}/p.err; echo plant $?; \
+         timeout 20 {cb} run --domain {domain} --out {o}/c --cycles 0 --period-ms 20 --priority 80 --cpu 1 --peer-timeout-s 3 2>{o}/c.err; echo controller $?; \
+         echo files $(ls -A /dev/shm | wc -l)"
+    );
+    let r = Command::new("timeout")
+        .args(["60", "unshare", "-m", "sh", "-c", &script])
+        .output()
+        .expect("unshare");
+    let text = String::from_utf8_lossy(&r.stdout).into_owned();
+    let err = |f: &str| std::fs::read_to_string(out.join(f)).unwrap_or_default();
+    let (pe, ce) = (err("p.err"), err("c.err"));
+    let all = format!("{text}\n--- plant ---\n{pe}\n--- controller ---\n{ce}");
+    eprintln!("{all}");
+    assert!(text.contains("plant 2"), "the plant exits 2\n{all}");
+    assert!(
+        text.contains("controller 2"),
+        "the controller exits 2\n{all}"
+    );
+    assert!(text.contains("files 0"), "nothing left in /dev/shm\n{all}");
+    for (who, e) in [("plant-proc", &pe), ("controller-proc", &ce)] {
+        assert_eq!(e.lines().count(), 1, "{who}: one line\n{all}");
+        assert!(
+            e.starts_with(&format!("{who}: error: /dev/shm is too small"))
+                && e.contains("needs 196 KiB")
+                && e.contains("64 KiB are free"),
+            "{who}: names the need and the free space\n{all}"
+        );
+    }
+}
+
+#[test]
+fn the_shm_need_covers_a_running_pair() {
+    let _s = serial();
+    let (domain, out) = scratch("shmneed");
+    let (p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "100", "--period-ms", "20"],
+        &[],
+        &[],
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    let used = runtime::shm::domain_allocated_bytes(&domain);
+    let files = runtime::transport::leftover_files(&domain)
+        .iter()
+        .filter(|f| f.starts_with("/dev/shm"))
+        .count();
+    let (po, co) = wait_pair(p, c);
+    assert!(
+        po.status.success() && co.status.success(),
+        "{}",
+        logs(&po, &co)
+    );
+    let need = runtime::shm::need_bytes();
+    eprintln!(
+        "a running pair: {files} files in /dev/shm, {} KiB allocated; one process's computed need {} KiB",
+        used / 1024,
+        need / 1024
+    );
+    assert_eq!(files, 11, "the files the formula counts (runtime::shm)");
+    assert!(need >= used, "need {need} < the pair's {used} bytes");
+    assert!(
+        need <= used + 16 * 1024,
+        "need {need} is more than 16 KiB above the pair's {used} bytes"
+    );
+}
