@@ -331,17 +331,13 @@ fn prefault_touches_without_disturbing() {
 
 #[test]
 fn iceoryx2_publish_allocates_only_from_the_pool() {
-    use iceoryx2::prelude::*;
     let _g = serial();
     let domain = format!("rtalloc_test_{}", std::process::id());
     let d2 = domain.clone();
     let (d, received) = in_pool_thread(move || {
         let cfg = runtime::transport::domain_config(&d2).unwrap();
-        let node = NodeBuilder::new()
-            .config(&cfg)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .unwrap();
+        // through the transport (its node-counter segment owner-only), as the processes do
+        let node = runtime::transport::create_node(&d2, &cfg, "rtalloc test").unwrap();
         let service = node
             .service_builder(&"rtalloc/test".try_into().unwrap())
             .publish_subscribe::<u64>()
