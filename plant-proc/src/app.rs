@@ -319,6 +319,10 @@ pub fn run(cli: Cli) -> Result<bool> {
     }
     // the results' disk space, reserved before shared memory is touched (runtime::results)
     let mut results = Results::reserve(&cli.out, "plant", &need)?;
+    // /dev/shm must hold every segment this process maps, before one is touched; a SIGBUS
+    // that still comes (set-up or loop) is one line
+    runtime::shm::check_need(&cli.rt.domain, size_of::<common::wire::StateSample>())?;
+    runtime::shm::install_sigbus_handler("plant-proc").context("installing the SIGBUS handler")?;
 
     let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)

@@ -29,6 +29,7 @@ pub mod report;
 pub mod results;
 pub mod rt;
 pub mod rtalloc;
+pub mod shm;
 pub mod trace;
 pub mod transport;
 
