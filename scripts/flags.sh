@@ -8,7 +8,7 @@ plant_value_flags=" --theta0 --theta-dot0 --torque-deadline-ms --safe-torque --t
 plant_bool_flags=" --no-probe "
 # both processes, taking a value / boolean
 both_value_flags=" --omega0 --domain --priority --capacity --peer-timeout-s --cpu-dma-latency-us --config --model "
-both_bool_flags=" --no-mlock "
+both_bool_flags=" --no-mlock --no-seccomp "
 # controller-proc's booleans (any other value-taking flag goes to the controller)
 ctrl_bool_flags=" --allow-unstable-observer --no-law-rehearsal --allow-unstable "
 

@@ -281,6 +281,7 @@ impl ControllerLoop {
     /// termination request.
     pub fn run(&mut self) -> Result<RunEnd> {
         while self.cfg.cycles == 0 || self.counters.cycles < self.cfg.cycles {
+            runtime::seccomp::selftest_point(self.counters.cycles);
             if self.cycle()? == CycleEnd::Stop {
                 if self.ports.termination_requested() {
                     self.end = RunEnd::Signal;

@@ -148,6 +148,7 @@ impl RunCmd {
         }
 
         let mut facts = runtime::lifecycle::rt_startup("controller", &self.rt.request());
+        facts.seccomp = !self.rt.no_seccomp;
         // warm the law's code and data once, then start from a clean state
         let _ = law.step(&common::Measurement {
             r: 0.0,

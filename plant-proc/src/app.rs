@@ -305,6 +305,7 @@ pub fn run(cli: Cli) -> Result<bool> {
     }
 
     let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
+    facts.seccomp = !cli.rt.no_seccomp;
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)
         .with_context(|| format!("opening the plant's ports in domain {:?}", cli.rt.domain))?;
     let cleaned = ports.startup_cleanup();

@@ -409,6 +409,7 @@ impl PlantLoop {
             if k > 0 && k == self.cfg.fail_at_cycle {
                 anyhow::bail!("injected loop error at cycle {k} (--inject-loop-error-at)");
             }
+            runtime::seccomp::selftest_point(k);
             if self.cycle(k)? == CycleEnd::Stop {
                 return Ok(true);
             }

@@ -10,13 +10,17 @@
 //! count as file I/O. The integration tests assert zero for both processes, and
 //! `tests/tests/rt_syscalls.rs` checks the complete set of system calls with `strace`.
 //!
-//! Taking a snapshot opens `/proc/thread-self/io` and reads it with exactly one `read(2)` into
-//! a stack buffer (no allocation); the kernel formats the file before it accounts that read,
-//! so the snapshot that opens the window adds exactly one read syscall and its byte count to
-//! the window, and [`Window::stop`] subtracts exactly that.
+//! The window opens `/proc/thread-self/io` once, before its opening snapshot, and keeps it open
+//! to the closing one (the loop thread's seccomp filter allows a `pread64` of that descriptor
+//! and nothing else of the kind: [`crate::seccomp`]). A snapshot reads it with exactly one
+//! `pread64(2)` at offset 0 into a stack buffer (no allocation); the kernel formats the file
+//! before it accounts that read, so the snapshot that opens the window adds exactly one read
+//! syscall and its byte count to the window, and [`Window::stop`] subtracts exactly that.
 
 use std::ffi::CStr;
-use std::io::Read;
+use std::fs::File;
+use std::os::fd::AsRawFd;
+use std::os::unix::fs::FileExt;
 
 use serde::{Deserialize, Serialize};
 
@@ -76,10 +80,9 @@ struct IoSnap {
     len: u64,
 }
 
-fn read_io() -> Option<IoSnap> {
-    let mut f = std::fs::File::open("/proc/thread-self/io").ok()?;
+fn read_io(f: Option<&File>) -> Option<IoSnap> {
     let mut buf = [0u8; 512];
-    let n = f.read(&mut buf).ok()?;
+    let n = f?.read_at(&mut buf, 0).ok()?;
     let text = std::str::from_utf8(&buf[..n]).ok()?;
     let field = |name: &str| -> Option<u64> {
         text.lines()
@@ -151,20 +154,55 @@ pub fn rt_thread_name(process: &str) -> &'static CStr {
 /// [`Window::stop`] just after it, on the same thread. The thread carries `name` in between.
 #[derive(Debug)]
 pub struct Window {
+    file: Option<File>,
     io0: Option<IoSnap>,
     ru0: Option<libc::rusage>,
     old_name: [u8; 16],
 }
 
+/// The first step of a [`Window`]: the calling thread's `/proc/thread-self/io` opened, no
+/// snapshot taken yet ([`Window::open`]).
+#[derive(Debug)]
+pub struct OpenWindow {
+    file: Option<File>,
+}
+
+impl OpenWindow {
+    /// The descriptor the snapshots read (`None` where `/proc/thread-self/io` cannot be opened).
+    pub fn fd(&self) -> Option<i32> {
+        self.file.as_ref().map(AsRawFd::as_raw_fd)
+    }
+
+    /// Takes the opening snapshot, runs `seal` (the loop thread installs its seccomp filter
+    /// there: after the last call the filter would refuse, before the renaming that starts the
+    /// traced window), then names the thread `name`.
+    pub fn start_sealed(self, name: &CStr, seal: impl FnOnce()) -> Window {
+        let old_name = thread_name();
+        let io0 = read_io(self.file.as_ref());
+        let ru0 = rusage();
+        seal();
+        set_thread_name(name);
+        Window {
+            file: self.file,
+            io0,
+            ru0,
+            old_name,
+        }
+    }
+}
+
 impl Window {
+    /// Opens the calling thread's counters file, for [`OpenWindow::start_sealed`].
+    pub fn open() -> OpenWindow {
+        OpenWindow {
+            file: File::open("/proc/thread-self/io").ok(),
+        }
+    }
+
     /// Takes the opening snapshot, then names the thread `name` (so that in a system-call
     /// trace the renaming marks the start of exactly the measured code).
     pub fn start(name: &CStr) -> Self {
-        let old_name = thread_name();
-        let io0 = read_io();
-        let ru0 = rusage();
-        set_thread_name(name);
-        Self { io0, ru0, old_name }
+        Self::open().start_sealed(name, || ())
     }
 
     /// Takes the closing snapshot, restores the thread's name and returns what happened on the
@@ -174,7 +212,7 @@ impl Window {
             set_thread_name(old);
         }
         let ru1 = rusage();
-        let io1 = read_io();
+        let io1 = read_io(self.file.as_ref());
         let (io0, io1, ru0, ru1) = (self.io0?, io1?, self.ru0?, ru1?);
         // the opening snapshot's own read() is accounted after it formatted the file: remove it
         let opening = IoSnap {
@@ -189,7 +227,7 @@ impl Window {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::io::Write;
+    use std::io::{Read, Write};
 
     #[test]
     fn an_empty_window_counts_no_io() {

@@ -113,6 +113,11 @@ pub struct RtFlags {
     /// Do not lock memory (mlockall is attempted by default).
     #[arg(long)]
     pub no_mlock: bool,
+    /// Run the loop thread without its seccomp system-call allow-list (installed by default
+    /// just before the first cycle; a call outside it ends the process by SIGSYS with one
+    /// line naming the call). The report says which (`seccomp on|off`).
+    #[arg(long)]
+    pub no_seccomp: bool,
     /// iceoryx2 domain: processes meet only within the same domain (1–32 of A–Z a–z 0–9 _ -).
     #[arg(long, default_value = "pendulum")]
     pub domain: String,

@@ -27,6 +27,7 @@ pub mod recording;
 pub mod report;
 pub mod rt;
 pub mod rtalloc;
+pub mod seccomp;
 pub mod trace;
 pub mod transport;
 

@@ -9,9 +9,11 @@
 //!       without a loop;
 //!    2. starts the [`PeerWatch`] on the peer and hands its counters to the loop;
 //!    3. warms the ports up, runs the process's own preparation (start time, probe, ...);
-//!    4. runs the loop inside an [`RtSection`]: the allocator pool is on, the thread carries
-//!       the RT name and its activity is snapshotted, the loop is timed;
-//!    5. closes the loop's interval logs;
+//!    4. runs the loop on a thread of its own ([`on_loop_thread`]), inside an [`RtSection`]:
+//!       the allocator pool is on, the thread's system calls are limited to the allow-list of
+//!       [`crate::seccomp`] (unless `--no-seccomp`), it carries the RT name and its activity
+//!       is snapshotted, the loop is timed; the calling thread joins it;
+//!    5. closes the loop's interval logs (on the calling thread);
 //! 4. the process writes its results from the [`LoopOutcome`] **whatever the loop's result**
 //!    (error, signal, dead peer), and only then returns the loop's error.
 //!
@@ -42,6 +44,9 @@ pub struct ProcessFacts {
     pub cmdline: Vec<String>,
     /// When the RT start-up began, UTC, RFC 3339.
     pub start_time: String,
+    /// Whether the loop thread is to run under the seccomp allow-list ([`crate::seccomp`]);
+    /// `true` unless the process was given `--no-seccomp`.
+    pub seccomp: bool,
 }
 
 /// The start-up both processes share, before their ports exist: applies the RT request,
@@ -65,6 +70,7 @@ pub fn rt_startup(process: &'static str, req: &crate::rt::RtRequest) -> ProcessF
         stale_nodes_cleaned: 0,
         cmdline: std::env::args().collect(),
         start_time,
+        seccomp: true,
     }
 }
 
@@ -108,14 +114,19 @@ pub struct LoopTime {
     pub cpu_ns: u64,
     /// The kernel's counters for the loop thread over the loop (`None` where unavailable).
     pub activity: Option<crate::activity::ThreadActivity>,
+    /// Whether the loop ran under the seccomp allow-list (the filter was installed).
+    pub seccomp: bool,
 }
 
 /// The real-time section of a loop thread, as a guard. [`RtSection::enter`] (on the loop
-/// thread, just before the loop) switches the allocator pool on for the thread, names the
-/// thread [`crate::activity::rt_thread_name`] of the process, snapshots its activity and
-/// starts the wall and CPU clocks; [`RtSection::finish`] (or the drop, on any other way out,
-/// a panic included) undoes all of it in reverse order and measures. The loop's wall and CPU
-/// time include the activity snapshots (two short `/proc` reads, a few µs).
+/// thread, just before the loop) opens the thread's activity file, builds the seccomp filter
+/// when asked (it allocates: before the pool), switches the allocator pool on for the thread,
+/// snapshots its activity, installs the filter, names the thread
+/// [`crate::activity::rt_thread_name`] of the process and starts the wall and CPU clocks;
+/// [`RtSection::finish`] (or the drop, on any other way out, a panic included) undoes what can
+/// be undone in reverse order and measures (the filter stays: the thread ends with the loop).
+/// The loop's wall and CPU time include the activity snapshots (two short `/proc` reads, a few
+/// µs).
 #[derive(Debug)]
 pub struct RtSection {
     wall0: u64,
@@ -125,21 +136,35 @@ pub struct RtSection {
 }
 
 impl RtSection {
-    /// Enters the section (see the type's docs).
-    pub fn enter(process: &str) -> Self {
+    /// Enters the section (see the type's docs); `seccomp`: install the allow-list on the
+    /// calling thread, for good (a failure is one warning on stderr, and the loop runs without).
+    pub fn enter(process: &'static str, seccomp: bool) -> Self {
+        let opened = crate::activity::Window::open();
+        let filter = seccomp.then(|| crate::seccomp::LoopFilter::build(process, opened.fd()));
+        let mut installed = false;
+        let mut seal = || match &filter {
+            Some(Ok(f)) => match f.install() {
+                Ok(()) => installed = true,
+                Err(e) => eprintln!("{process}-proc: warning: {e}: the loop runs without it"),
+            },
+            Some(Err(e)) => eprintln!("{process}-proc: warning: {e}: the loop runs without it"),
+            None => {}
+        };
         // the clocks are read before the thread takes its RT name and after it gives it back:
         // the RT thread's system calls (as a tracer sees them by name) are the loop's own
         let cpu0 = crate::clock::thread_cpu_ns();
         let wall0 = crate::clock::now_ns();
         crate::rtalloc::enable_pool_for_this_thread();
-        let window = Some(crate::activity::Window::start(
-            crate::activity::rt_thread_name(process),
-        ));
+        let window = Some(opened.start_sealed(crate::activity::rt_thread_name(process), &mut seal));
+        drop(seal);
         Self {
             wall0,
             cpu0,
             window,
-            time: LoopTime::default(),
+            time: LoopTime {
+                seccomp: installed,
+                ..LoopTime::default()
+            },
         }
     }
 
@@ -232,15 +257,79 @@ pub fn drive<L: RtLoop>(
     lp.watch_peer(watch.events());
     lp.warm_up()?;
     prepare(lp)?;
-    let section = RtSection::enter(facts.process);
-    let end = lp.run();
-    let time = section.finish();
+    if let Some(k) = crate::seccomp::arm_selftest_from_env().map_err(anyhow::Error::msg)? {
+        eprintln!(
+            "{}-proc: warning: {}: the loop will make a forbidden getpid at cycle {k} (a test of the seccomp filter)",
+            facts.process,
+            crate::seccomp::SELFTEST_ENV
+        );
+    }
+    let (end, time) = on_loop_thread(facts.process, facts.seccomp, facts.rt.mlock, || lp.run())?;
     lp.close();
     Ok(LoopOutcome {
         end: Some(end),
         time,
         watch: Some(watch),
     })
+}
+
+/// Moves a value that is not `Send` to the loop thread and back ([`on_loop_thread`]).
+struct Lent<T>(T);
+
+// SAFETY: a `Lent` crosses threads only in `on_loop_thread`, which hands it to one scoped
+// thread and blocks in `join` until that thread has ended: the value is only ever used by one
+// thread at a time, and spawn and join order every access before and after. What makes the
+// loop `!Send` is iceoryx2's single-threaded `Rc` reference counts and our `Cell`s; no other
+// thread holds a clone of those `Rc`s (the peer watch builds its own node on its own thread,
+// the printer, progress and probe threads share only `Arc`s of atomics), and iceoryx2 keeps no
+// thread-local state, so nothing observes the move.
+unsafe impl<T> Send for Lent<T> {}
+
+/// Stack of the loop thread: 8 MiB, as the main thread that ran the loop before. Under
+/// `mlockall(MCL_FUTURE)` the whole stack is locked and resident from the start.
+pub const LOOP_STACK_BYTES: usize = 8 << 20;
+
+/// Runs `body` (the loop) on a thread of its own, inside an [`RtSection`], and returns its
+/// result and timing once the thread has ended.
+///
+/// The thread is spawned after the set-up and joined here, so that the seccomp filter it
+/// installs for good ends with it ([`crate::seccomp`]); it inherits the calling thread's CPU
+/// affinity, scheduling policy and priority, and pre-faults its stack when memory is locked.
+/// SIGINT and SIGTERM are blocked in the calling thread while the loop runs, and unblocked in
+/// the loop thread, so that they interrupt the loop's sleeps and waits as they did when the
+/// loop ran on the main thread ([`crate::rt::block_termination_signals`]). A panic of the loop
+/// is resumed here.
+pub fn on_loop_thread<T>(
+    process: &'static str,
+    seccomp: bool,
+    mlock: bool,
+    body: impl FnOnce() -> T,
+) -> Result<(T, LoopTime)> {
+    let body = Lent(body);
+    crate::rt::block_termination_signals()?;
+    let joined = std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .name(format!("{process}-loop"))
+            .stack_size(LOOP_STACK_BYTES)
+            .spawn_scoped(s, move || {
+                let body = body;
+                let _ = crate::rt::unblock_termination_signals();
+                if mlock {
+                    crate::rt::prefault_stack();
+                }
+                let section = RtSection::enter(process, seccomp);
+                let out = (body.0)();
+                let time = section.finish();
+                Lent((out, time))
+            })
+            .map(|h| h.join())
+    });
+    let _ = crate::rt::unblock_termination_signals();
+    match joined {
+        Err(e) => Err(anyhow::Error::new(e).context("spawning the loop thread")),
+        Ok(Err(panic)) => std::panic::resume_unwind(panic),
+        Ok(Ok(Lent(v))) => Ok(v),
+    }
 }
 
 #[cfg(test)]
@@ -251,7 +340,7 @@ mod tests {
     fn rt_section_restores_the_thread_name_and_pool_on_a_panic() {
         let before = crate::activity::thread_name_string();
         let r = std::panic::catch_unwind(|| {
-            let _s = RtSection::enter("plant");
+            let _s = RtSection::enter("plant", false);
             assert!(crate::rtalloc::pool_enabled_for_this_thread());
             panic!("loop failed");
         });
@@ -262,7 +351,7 @@ mod tests {
 
     #[test]
     fn rt_section_measures_the_time_inside() {
-        let s = RtSection::enter("controller");
+        let s = RtSection::enter("controller", false);
         std::thread::sleep(Duration::from_millis(20));
         let t = s.finish();
         assert!(t.wall_ns >= 20_000_000, "{t:?}");

@@ -53,6 +53,11 @@ pub struct RtGranted {
     /// One entry per request that was refused or could not be verified, e.g.
     /// `"SCHED_FIFO 80 refused (EPERM): running SCHED_OTHER"`.
     pub warnings: Vec<String>,
+    /// Whether the loop thread ran under the kernel-enforced system-call allow-list
+    /// ([`crate::seccomp`]; `false` with `--no-seccomp`, when the loop did not run, for the
+    /// plant's wake probe, and in files written before it existed).
+    #[serde(default)]
+    pub seccomp: bool,
 }
 
 /// A real-time setting that was refused or could not be read back. [`apply`] records its
@@ -253,6 +258,7 @@ pub fn apply(req: &RtRequest) -> RtGranted {
         cpu_dma_latency_us,
         timer_slack_ns,
         warnings,
+        seccomp: false,
     }
 }
 
@@ -440,6 +446,25 @@ pub fn block_termination_signals() -> Result<(), RtError> {
     }
     // SAFETY: valid set pointer; the old mask is not needed.
     let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) };
+    if rc != 0 {
+        return Err(RtError::SignalMask(std::io::Error::from_raw_os_error(rc)));
+    }
+    Ok(())
+}
+
+/// Unblocks SIGINT and SIGTERM in the calling thread (the loop thread, whose creator blocks
+/// them while the loop runs: [`crate::lifecycle::on_loop_thread`]).
+pub fn unblock_termination_signals() -> Result<(), RtError> {
+    // SAFETY: sigset_t is plain data, initialised by sigemptyset before use.
+    let mut set: libc::sigset_t = unsafe { std::mem::zeroed() };
+    // SAFETY: `set` is a valid sigset_t; SIGINT/SIGTERM are valid signal numbers.
+    unsafe {
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+    }
+    // SAFETY: valid set pointer; the old mask is not needed.
+    let rc = unsafe { libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut()) };
     if rc != 0 {
         return Err(RtError::SignalMask(std::io::Error::from_raw_os_error(rc)));
     }

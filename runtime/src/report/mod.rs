@@ -30,7 +30,7 @@ use serde::de::DeserializeOwned;
 
 use crate::hist::{Hist, Summary};
 use crate::lifecycle::{LoopTime, ProcessFacts};
-use crate::rt::MachineInfo;
+use crate::rt::{MachineInfo, RtGranted};
 
 pub use schema::*;
 pub use text::{human_ns, text_report};
@@ -151,7 +151,10 @@ impl<C, H, I> ProcessReport<C, H, I> {
             start_time: facts.start_time,
             end_time: utc_now(),
             process: facts.process.to_string(),
-            rt: facts.rt,
+            rt: RtGranted {
+                seccomp: time.seccomp,
+                ..facts.rt
+            },
             timer_overhead: facts.timer_overhead,
             stale_nodes_cleaned: facts.stale_nodes_cleaned,
             counters,

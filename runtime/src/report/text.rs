@@ -50,13 +50,14 @@ pub fn text_report(r: &Report) -> String {
     ] {
         let _ = writeln!(
             s,
-            "{p:<10}: {} prio {} | cpu {} | mlock {} | timer slack {} ns | CPU latency target {} | loop CPU {cpu:.3} %{}",
+            "{p:<10}: {} prio {} | cpu {} | mlock {} | seccomp {} | timer slack {} ns | CPU latency target {} | loop CPU {cpu:.3} %{}",
             rt.policy,
             rt.priority,
             rt.cpu
                 .as_ref()
                 .map_or("null".to_string(), |c| format!("{c:?}").replace(' ', "")),
             rt.mlock,
+            if rt.seccomp { "on" } else { "off" },
             rt.timer_slack_ns,
             rt.cpu_dma_latency_us
                 .map_or("not held".to_string(), |us| format!("{us} µs held")),
