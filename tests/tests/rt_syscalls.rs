@@ -7,12 +7,20 @@
 //! call to either loop. Each loop thread renames itself `plant-rt` / `controller-rt` just before its
 //! first cycle and back just after its last (`runtime::activity`), and `strace` prints those
 //! `prctl(PR_SET_NAME, ...)` calls, so the trace marks exactly the loop. Every system call the
-//! loop thread made in between must be one of [`ALLOWED`]:
+//! loop thread made in between must be one of the steady-state calls of the one table of
+//! allowed calls, `runtime::seccomp::LOOP_SYSCALLS` ([`allowed`]: its `Class::Steady` entries,
+//! each with its why there):
 //!
 //! - `clock_nanosleep`: the absolute-time sleep (plant's schedule, controller's hybrid wake-up);
 //! - `ppoll`: a blocking wait on an iceoryx2 event socket (with an hrtimer timeout);
 //! - `sendto`: an iceoryx2 event notification (a Unix datagram);
 //! - `recvfrom`: draining iceoryx2 event notifications.
+//!
+//! The same table is the seccomp filter both loop threads run under (on by default): the
+//! processes must say so in their reports (`rt.seccomp`), so this test also proves that the
+//! filter lets a whole run through, the recorder attached. The table's other classes (a peer
+//! coming or going, signals, the thread's end) are allowed by the filter, but not here: none of
+//! them happens in these runs' loops.
 //!
 //! Anything else fails the test with the offending lines: `write`/`writev` (a print or a log),
 //! `openat`/`read` (file I/O), `mmap`/`munmap`/`brk` (allocation reaching the kernel), `futex`
@@ -33,8 +41,11 @@ use integration_tests::*;
 
 const CYCLES: u64 = 40;
 
-/// The system calls a loop thread may make (see the module docs for why each is there).
-const ALLOWED: [&str; 4] = ["clock_nanosleep", "ppoll", "sendto", "recvfrom"];
+/// The system calls a loop thread may make in steady state: the `Class::Steady` entries of
+/// `runtime::seccomp::LOOP_SYSCALLS` (see the module docs for why each is there).
+fn allowed() -> Vec<&'static str> {
+    runtime::seccomp::steady_names()
+}
 
 /// What one loop thread did between its two renamings.
 #[derive(Debug, Default)]
@@ -45,7 +56,7 @@ struct Window {
     closed: bool,
     /// System call name → count.
     calls: BTreeMap<String, u64>,
-    /// Lines of calls outside [`ALLOWED`] and of signals (first 20).
+    /// Lines of calls outside [`allowed`] and of signals (first 20).
     offending: Vec<String>,
 }
 
@@ -55,6 +66,7 @@ fn window(trace: &Path, rt_name: &str) -> Window {
     let text =
         std::fs::read_to_string(trace).unwrap_or_else(|e| panic!("{}: {e}", trace.display()));
     let start_marker = format!("prctl(PR_SET_NAME, \"{rt_name}\"");
+    let allowed = allowed();
     let mut w = Window::default();
     let mut inside: Option<String> = None;
     for line in text.lines() {
@@ -88,7 +100,7 @@ fn window(trace: &Path, rt_name: &str) -> Window {
             .chars()
             .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
             .collect();
-        if !ALLOWED.contains(&name.as_str()) && w.offending.len() < 20 {
+        if !allowed.contains(&name.as_str()) && w.offending.len() < 20 {
             w.offending.push(line.to_string());
         }
         *w.calls.entry(name).or_default() += 1;
@@ -246,7 +258,8 @@ fn run(law: &str, wake: &str, record: bool) {
         assert!(w.closed, "{what}: the loop never ended in the trace");
         assert!(
             w.offending.is_empty(),
-            "{what} made system calls outside {ALLOWED:?} (or got signals):\n{}\nall calls: {:?}",
+            "{what} made system calls outside {:?} (or got signals):\n{}\nall calls: {:?}",
+            allowed(),
             w.offending.join("\n"),
             w.calls
         );
@@ -260,6 +273,11 @@ fn run(law: &str, wake: &str, record: bool) {
             );
         }
         eprintln!("{what}: {:?}", w.calls);
+        let report = read_json(&out.join(format!("{process}.json")));
+        assert_eq!(
+            report["rt"]["seccomp"], true,
+            "{what}: ran under the seccomp allow-list\n{logs}"
+        );
     }
     let left = runtime::transport::leftover_files(&domain);
     assert!(
