@@ -133,6 +133,7 @@ pub struct RtSection {
     cpu0: u64,
     window: Option<crate::activity::Window>,
     time: LoopTime,
+    refused: Option<(&'static str, crate::seccomp::SeccompError)>,
 }
 
 impl RtSection {
@@ -141,22 +142,29 @@ impl RtSection {
     pub fn enter(process: &'static str, seccomp: bool) -> Self {
         let opened = crate::activity::Window::open();
         let filter = seccomp.then(|| crate::seccomp::LoopFilter::build(process, opened.fd()));
-        let mut installed = false;
-        let mut seal = || match &filter {
-            Some(Ok(f)) => match f.install() {
-                Ok(()) => installed = true,
-                Err(e) => eprintln!("{process}-proc: warning: {e}: the loop runs without it"),
-            },
-            Some(Err(e)) => eprintln!("{process}-proc: warning: {e}: the loop runs without it"),
-            None => {}
+        let filter = match filter {
+            Some(Err(e)) => {
+                eprintln!("{process}-proc: warning: {e}: the loop runs without it");
+                None
+            }
+            Some(Ok(f)) => Some(f),
+            None => None,
+        };
+        // an installation failure is printed after the loop (a print here would count in the
+        // loop's activity and show in its system-call trace)
+        let mut refused = None;
+        let seal = || {
+            if let Some(f) = &filter {
+                refused = f.install().err();
+            }
         };
         // the clocks are read before the thread takes its RT name and after it gives it back:
         // the RT thread's system calls (as a tracer sees them by name) are the loop's own
         let cpu0 = crate::clock::thread_cpu_ns();
         let wall0 = crate::clock::now_ns();
         crate::rtalloc::enable_pool_for_this_thread();
-        let window = Some(opened.start_sealed(crate::activity::rt_thread_name(process), &mut seal));
-        drop(seal);
+        let window = Some(opened.start_sealed(crate::activity::rt_thread_name(process), seal));
+        let installed = filter.is_some() && refused.is_none();
         Self {
             wall0,
             cpu0,
@@ -165,6 +173,7 @@ impl RtSection {
                 seccomp: installed,
                 ..LoopTime::default()
             },
+            refused: refused.map(|e| (process, e)),
         }
     }
 
@@ -176,6 +185,9 @@ impl RtSection {
         crate::rtalloc::disable_pool_for_this_thread();
         self.time.wall_ns = crate::clock::now_ns().saturating_sub(self.wall0);
         self.time.cpu_ns = crate::clock::thread_cpu_ns().saturating_sub(self.cpu0);
+        if let Some((process, e)) = self.refused.take() {
+            eprintln!("{process}-proc: warning: {e}: the loop ran without it");
+        }
     }
 
     /// Leaves the section and returns what it measured.
