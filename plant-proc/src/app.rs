@@ -325,6 +325,7 @@ pub fn run(cli: Cli) -> Result<bool> {
     runtime::shm::install_sigbus_handler("plant-proc").context("installing the SIGBUS handler")?;
 
     let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
+    facts.seccomp = !cli.rt.no_seccomp;
     let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)
         .with_context(|| format!("opening the plant's ports in domain {:?}", cli.rt.domain))?;
     let cleaned = ports.startup_cleanup();
