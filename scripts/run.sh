@@ -224,7 +224,7 @@ fi
 wait 2>/dev/null || true
 trap - INT TERM HUP
 
-if [ -f "$out/plant.json" ] && [ -f "$out/controller.json" ]; then
+if [ -s "$out/plant.json" ] && [ -s "$out/controller.json" ]; then
   "$bin/controller-proc" report --out "$out"
 fi
 if [ "$cyclictest" = 1 ] && [ "$interrupted" -eq 0 ] && [ -f "$out/report.json" ]; then

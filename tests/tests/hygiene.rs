@@ -1,8 +1,8 @@
 //! Safe among other users and after crashes: the clean-up command, squatted file names, a
 //! small memory-lock limit, root and non-root runs one after the other, and another user
 //! attacking every file of a live domain through a controller takeover. The tests that
-//! need a second local user create one when running as root and are skipped, with a printed
-//! reason, otherwise. They run one at a time (they share the two CPUs).
+//! need a second local user create one when running as root; they are `#[ignore]`d, and under
+//! `--include-ignored` (the README's and CI's test command) fail with the reason without root. They run one at a time (they share the two CPUs).
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -22,12 +22,13 @@ fn is_root() -> bool {
     unsafe { libc::geteuid() == 0 }
 }
 
-/// A second local user for the tests (created once, as root): its name and uid.
-fn other_user() -> Option<(String, u32)> {
-    if !is_root() {
-        eprintln!("skipped: needs root to create a second local user");
-        return None;
-    }
+/// A second local user for the tests (created once, as root): its name and uid. Without root
+/// or `useradd` the test fails with the reason (the tests that need it are `#[ignore]`d).
+fn other_user() -> (String, u32) {
+    assert!(
+        is_root(),
+        "cannot run here: this test needs root to create a second local user"
+    );
     let name = "pendrt-other";
     let id = |n: &str| -> Option<u32> {
         let o = Command::new("id").args(["-u", n]).output().ok()?;
@@ -38,12 +39,13 @@ fn other_user() -> Option<(String, u32)> {
             .args(["--system", "--no-create-home", "--shell", "/bin/sh", name])
             .status()
             .is_ok_and(|s| s.success());
-        if !ok {
-            eprintln!("skipped: useradd {name} failed");
-            return None;
-        }
+        assert!(
+            ok,
+            "cannot run here: useradd {name} failed (Debian: passwd)"
+        );
     }
-    id(name).map(|u| (name.to_string(), u))
+    let uid = id(name).expect("the second user's uid");
+    (name.to_string(), uid)
 }
 
 /// Runs `cmd` (a shell line) as `user`.
@@ -103,11 +105,10 @@ fn clean_removes_every_file_of_a_killed_pair_and_refuses_a_live_domain() {
 }
 
 #[test]
+#[ignore = "needs root to create a second local user"]
 fn squatted_file_names_of_another_user_are_refused_in_time_with_the_path() {
     let _s = serial();
-    let Some((user, _)) = other_user() else {
-        return;
-    };
+    let (user, _) = other_user();
     // the names a run of this domain creates in /dev/shm (the private root is out of reach)
     let (domain, out) = scratch("squat");
     let (mut p, mut c) = spawn_pair(&domain, &out, &["--cycles", "0"], &[], &[]);
@@ -179,11 +180,10 @@ fn pair_as(user: &str, uid: u32, domain: &str, tag: &str, memlock_kib: u64) -> (
 }
 
 #[test]
+#[ignore = "needs root to create a second local user"]
 fn a_non_root_run_with_a_small_memlock_limit_completes_under_sched_other() {
     let _s = serial();
-    let Some((user, uid)) = other_user() else {
-        return;
-    };
+    let (user, uid) = other_user();
     let domain = format!("t{}-nonroot", std::process::id());
     let (r, err) = pair_as(&user, uid, &domain, "nonroot", 8192);
     let status = String::from_utf8_lossy(&r.stdout);
@@ -196,11 +196,10 @@ fn a_non_root_run_with_a_small_memlock_limit_completes_under_sched_other() {
 }
 
 #[test]
+#[ignore = "needs root to create a second local user"]
 fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
     let _s = serial();
-    let Some((user, uid)) = other_user() else {
-        return;
-    };
+    let (user, uid) = other_user();
     let domain = format!("t{}-mixed", std::process::id());
     let root_run = |tag: &str| {
         let out = std::env::temp_dir().join(format!("pendulum-rt-{tag}-{}", std::process::id()));
@@ -229,19 +228,24 @@ fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
 /// every file of the domain (`/dev/shm/iox2.$DOMAIN.*`, and the paths in `$LIST`, which the
 /// test refreshes: the private root's files the other user cannot list) and tries to open it
 /// for writing, truncate it, overwrite it, unlink it, and replace it (rename a file of its own
-/// over it); for a directory, to create a file in it and to remove it. Prints every success
-/// (`GOT <op> <path>`) and at the end `attempts N successes M`.
+/// over it, only over a file that exists and is not its own: a rename onto a name the pair
+/// just removed creates a file of the attacker's, which is no breach); for a directory, to
+/// create a file in it and to remove it. Files the attacker owns are skipped. Prints every
+/// success (`GOT <op> <path>`) and at the end `attempts N successes M`.
 const ATTACK: &str = r#"
 a=0; s=0
 try() { a=$((a+1)); if "$@" 2>/dev/null; then s=$((s+1)); echo "GOT $*"; fi; }
 wr() { true > "$1"; }
 rw() { true 3<>"$1"; }
 ow() { dd if=/dev/urandom of="$1" bs=16 count=1 conv=notrunc status=none; }
-rp() { t="/dev/shm/.attack.$$"; echo x > "$t" && mv -f -T "$t" "$1"; r=$?; rm -f "$t"; return $r; }
+rp() { [ -e "$1" ] && [ ! -O "$1" ] || return 1; t="/dev/shm/.attack.$$"; echo x > "$t" && mv -f -T "$t" "$1"; r=$?; rm -f "$t"; return $r; }
 mk() { true > "$1/attack.$$"; }
 while [ ! -e "$STOP" ]; do
   for f in /dev/shm/iox2."$DOMAIN".* $(cat "$LIST" 2>/dev/null); do
     [ -e "$f" ] || [ -L "$f" ] || continue
+    # a name the pair's process removed (a dead node's files) that this user's own rename
+    # then created is this user's file, not the pair's: never counted as getting through
+    [ -O "$f" ] && continue
     if [ -d "$f" ]; then
       try mk "$f"; try rmdir "$f"
     else
@@ -261,7 +265,7 @@ fn another_user_cannot_touch_a_live_domain_and_a_replacement_controller_takes_ov
         is_root(),
         "this test needs root (it creates a second local user); run it as root"
     );
-    let (user, _) = other_user().expect("a second local user (useradd)");
+    let (user, _) = other_user();
     let (domain, out) = scratch("attack");
     let (c1o, c2o) = (out.join("c1"), out.join("c2"));
     for d in [&c1o, &c2o] {

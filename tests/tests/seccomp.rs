@@ -104,8 +104,10 @@ fn killed_by_sigsys_with_one_line(victim: &str) {
         )),
         "{victim}: the armed hook is announced\n{log}"
     );
+    // its results files were reserved before the loop (runtime::results): they stay empty
+    let json = dir.join(format!("{victim}.json"));
     assert!(
-        !dir.join(format!("{victim}.json")).exists(),
+        std::fs::metadata(&json).map_or(0, |m| m.len()) == 0,
         "{victim}: killed in its loop, it wrote no results"
     );
     // the other process saw its peer die and ended by itself, with its results
