@@ -131,7 +131,8 @@ impl PeerWatch {
             .name("peer-watch".into())
             .spawn(move || {
                 let _ = crate::rt::block_termination_signals();
-                let _ = crate::rt::make_this_thread_normal();
+                // prompt, never above the loop: SCHED_FIFO 1 if the process is SCHED_FIFO
+                let _ = crate::rt::lower_this_thread_to_fifo_floor();
                 watch(&domain, &config, peer, &ev, &st);
             })
             .context("spawning the peer-watch thread")?;

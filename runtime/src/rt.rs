@@ -392,6 +392,23 @@ pub fn make_this_thread_normal() -> Result<(), RtError> {
     .map_err(RtError::Normal)
 }
 
+/// For a helper thread that must notice events promptly but never compete with the loop: if
+/// it inherited SCHED_FIFO, it keeps SCHED_FIFO at priority 1, the lowest real-time priority
+/// (below every loop unless the loop itself asked for 1), so that SCHED_OTHER work (builds,
+/// other programs) cannot delay it by a scheduler slice; otherwise it stays as it is.
+pub fn lower_this_thread_to_fifo_floor() -> Result<(), RtError> {
+    // SAFETY: pid 0 = calling thread.
+    if unsafe { libc::sched_getscheduler(0) } & !0x4000_0000 != libc::SCHED_FIFO {
+        return Ok(());
+    }
+    let param = libc::sched_param { sched_priority: 1 };
+    // SAFETY: pid 0 = calling thread; a valid sched_param.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+        return make_this_thread_normal();
+    }
+    Ok(())
+}
+
 fn current_policy() -> String {
     // SAFETY: pid 0 = calling thread.
     let p = unsafe { libc::sched_getscheduler(0) };
