@@ -8,7 +8,7 @@ use iceoryx2_bb_derive_macros::ZeroCopySend;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// Layout version of [`StateSample`] and [`TorqueSample`]. Bump on any change of either.
-pub const WIRE_VERSION: u32 = 4;
+pub const WIRE_VERSION: u32 = 5;
 
 /// Bit in [`TorqueSample::flags`]: the QP stopped at its iteration limit this cycle.
 pub const FLAG_QP_LIMIT_HIT: u32 = 1;
@@ -85,7 +85,7 @@ impl Refusal {
 /// One plant state, published by the plant at the start of cycle `seq`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_rt::StateSample::v4")]
+#[type_name("pendulum_rt::StateSample::v5")]
 pub struct StateSample {
     /// Cycle number k, starting at 0 and increasing by exactly one per cycle.
     pub seq: u64,
@@ -114,14 +114,18 @@ pub struct StateSample {
     pub layout_version: u32,
     /// Bit set of `FLAG_*` values ([`FLAG_REHEARSAL`]).
     pub flags: u32,
-    /// Explicit padding so the layout has no implicit holes.
-    pub _reserved: u32,
+    /// Periods the plant skipped just before this state (saturating; 0 on every other
+    /// state): after a stall of a period or more (the plant process stopped, a vCPU paused)
+    /// it re-phases to its absolute schedule instead of running the missed cycles back to
+    /// back; the skipped periods are simulated with the torque held and never published, so
+    /// the sequence gap before this state is not lost samples. (Layout v5: was padding.)
+    pub skipped_periods: u32,
 }
 
 /// The controller's answer to [`StateSample`] `seq`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("pendulum_rt::TorqueSample::v4")]
+#[type_name("pendulum_rt::TorqueSample::v5")]
 pub struct TorqueSample {
     /// The `seq` of the state sample this torque answers.
     pub seq: u64,
@@ -318,7 +322,7 @@ mod tests {
             model: 2,
             layout_version: WIRE_VERSION,
             flags: 0,
-            _reserved: 0,
+            skipped_periods: 0,
         }
     }
 

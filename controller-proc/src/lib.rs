@@ -31,6 +31,15 @@
 //! deadlines, under the loss time) does not: the law keeps its past and corrects the error
 //! that built up.
 //!
+//! # Plant stalls
+//! A plant that stalled for a period or more re-phases to its schedule and skips the periods
+//! that passed; its first state after that says how many
+//! ([`common::wire::StateSample::skipped_periods`]). The controller counts the stall
+//! (`plant_stalls`) and the periods (`plant_skipped_periods`), and does not count their
+//! sequence numbers as lost samples. Its law never saw the skipped periods (the plant held its
+//! torque through them), so the next answer resumes the law from the state and the held torque,
+//! as after a loss (not counted in `loss_resumes`).
+//!
 //! # Which samples are used
 //! After any stall the queue is drained and only the newest state is answered; the skipped
 //! ones are counted (`stale_skipped`). A state older than or equal to the last answered one of
@@ -199,6 +208,7 @@ pub struct ControllerLoop {
     plant: Option<Arc<PeerEvents>>,
     deaths_seen: u64,
     leaves_seen: u64,
+    replaced_seen: u64,
     /// When the session's plant was found dead (waiting for a restart), ns.
     died_at: Option<u64>,
     end: RunEnd,
@@ -206,6 +216,9 @@ pub struct ControllerLoop {
     pub session_first_seq: u64,
     /// States of the session skipped as stale since the last answer.
     skipped_since_answer: u64,
+    /// A state of the session said the plant skipped periods (a stall) since the last
+    /// answer: the next answer resumes the law.
+    stall_since_answer: bool,
 }
 
 /// The plant incarnation being served.
@@ -265,10 +278,12 @@ impl ControllerLoop {
             plant: None,
             deaths_seen: 0,
             leaves_seen: 0,
+            replaced_seen: 0,
             died_at: None,
             end: RunEnd::Done,
             session_first_seq: 0,
             skipped_since_answer: 0,
+            stall_since_answer: false,
         })
     }
 
@@ -351,9 +366,19 @@ impl ControllerLoop {
                 } else {
                     match self.admit(&s, recv) {
                         Ok(new) => {
+                            if s.skipped_periods > 0 {
+                                // the plant stalled and re-phased: the periods it skipped were
+                                // never published
+                                self.counters.plant_stalls += 1;
+                                self.counters.plant_skipped_periods += u64::from(s.skipped_periods);
+                            }
                             if !new && let Some(sess) = &mut self.session {
-                                // seen: gaps are lost, the state is the session's newest
-                                self.counters.lost_samples += s.seq - sess.last_seq - 1;
+                                self.stall_since_answer |= s.skipped_periods > 0;
+                                // seen: gaps are lost (less the periods the plant skipped),
+                                // the state is the session's newest
+                                let gap = s.seq - sess.last_seq - 1;
+                                self.counters.lost_samples +=
+                                    gap - gap.min(u64::from(s.skipped_periods));
                                 sess.last_seq = s.seq;
                                 sess.last_recv_ns = recv;
                             }
@@ -446,6 +471,7 @@ impl ControllerLoop {
         self.last_publish_ns = Some(s.publish_ns);
 
         let m = self.measurement(s);
+        let stalled = std::mem::take(&mut self.stall_since_answer);
         if !new_session && s.flags & FLAG_CONTROLLER_LOST != 0 {
             // The plant declared this controller lost (a link cut, a stall longer than its loss
             // time) and applies its safe state: coming back is a takeover, and the law's past is
@@ -453,6 +479,11 @@ impl ControllerLoop {
             // does, so that the return does not kick.
             self.law.resume(&m, s.u_applied);
             self.counters.loss_resumes += 1;
+        } else if !new_session && stalled {
+            // The plant stalled and skipped periods with its torque held: the law never saw
+            // them, so its past is stale in the same way; resume it from the state and the
+            // held torque (counted in `plant_stalls`).
+            self.law.resume(&m, s.u_applied);
         }
         let t0 = now_ns();
         let a = self.law.step(&m);
@@ -642,27 +673,44 @@ impl ControllerLoop {
         self.end
     }
 
-    /// Whether to stop waiting for samples: the plant left cleanly, or it died and no new
-    /// plant came within the rejoin timeout. A dead plant is waited for: a restarted one is a
-    /// new session. Two relaxed atomic loads and a shared-memory counter: no system call.
     /// Takes in the watch's counts: returns true if a plant left cleanly since the last call.
+    /// A death starts the rejoin timeout; a replacement (the plant ended while a newer plant
+    /// node was already alive: a restart, [`runtime::liveness`]) is only counted: it neither
+    /// ends the run nor starts the rejoin timeout, whichever process removed the old node.
+    /// Three relaxed atomic loads: no system call.
     fn sync_plant_events(&mut self) -> bool {
         let Some(ev) = &self.plant else {
             return false;
         };
         let deaths = ev.deaths.load(Ordering::Acquire);
         let leaves = ev.leaves.load(Ordering::Acquire);
+        let replaced = ev.replaced.load(Ordering::Acquire);
         if deaths > self.deaths_seen {
             self.counters.plant_deaths += deaths - self.deaths_seen;
             self.deaths_seen = deaths;
             self.died_at = Some(now_ns());
+        }
+        if replaced > self.replaced_seen {
+            self.counters.plant_replaced += replaced - self.replaced_seen;
+            self.replaced_seen = replaced;
         }
         let left = leaves > self.leaves_seen;
         self.leaves_seen = leaves;
         left
     }
 
+    /// Whether to stop waiting for samples: the plant left cleanly, or it died and no new
+    /// plant came within the rejoin timeout, or (behind a bridge) it was silent for that long.
+    /// A dead plant is waited for: a restarted one is a new session. A plant on this host is
+    /// judged by the watch alone (its pidfd and the node registry): the publishers of the state
+    /// service are not counted, since a restarted plant's start-up clean-up removes the dead
+    /// plant's publisher before it opens its own. The end is latched: once this returned true
+    /// it keeps returning true (the hybrid wake path asks twice: once while polling, once
+    /// before blocking, and the watch's leave is taken in only once).
     fn plant_gone(&mut self) -> bool {
+        if self.end != RunEnd::Done {
+            return true;
+        }
         // a plant behind a bridge: its leave is never seen in this host's registry
         let remote = self.plant.as_ref().is_some_and(|ev| !ev.peer_found_here());
         if remote
@@ -689,6 +737,10 @@ impl ControllerLoop {
             // a new tunnel's node creation removes the dead node, and the new tunnel opens its
             // own publisher only once it has bridged again; counting publishers in that gap
             // took the plant as left and ended a controller the link was about to bring back.
+            return false;
+        }
+        if self.plant.as_ref().is_some_and(|ev| ev.peer_found_here()) {
+            // judged by the watch alone (above)
             return false;
         }
         let publishing = self.ports.peer_publishing();

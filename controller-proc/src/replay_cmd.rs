@@ -16,8 +16,9 @@
 //! - `trace.csv` (older runs, or `--no-record` ones): per cycle k, r, y, θ, θ̇ and the torque u
 //!   the plant *applied*. Replaying the recorded law reproduces its torques bit for bit where
 //!   the plant applied the controller's torque unchanged: not on cycles whose torque was
-//!   clamped (`saturated`), missed its deadline (`miss`) or was the safe state (`lost`); those
-//!   are counted apart.
+//!   clamped (`saturated`), missed its deadline (`miss`), was the safe state (`lost`) or was a
+//!   period the plant skipped after a stall (`skipped`: the torque held); those are counted
+//!   apart.
 //!
 //! Runs that served more than one session (a controller that resumed a running plant) are
 //! refused.
@@ -83,7 +84,7 @@ fn read_trace(path: &std::path::Path) -> Result<Vec<Row>> {
     let col = |n: &str| t.col(n).with_context(|| path.display().to_string());
     let [k, r, y, u, th, om] = ["k", "r", "y", "u", "theta", "theta_dot"].map(col);
     let (k, r, y, u, th, om) = (k?, r?, y?, u?, th?, om?);
-    let flags: Vec<usize> = ["miss", "lost", "saturated"]
+    let flags: Vec<usize> = ["miss", "lost", "saturated", "skipped"]
         .iter()
         .filter_map(|n| t.col(n).ok())
         .collect();
@@ -228,7 +229,7 @@ impl ReplayCmd {
         }
         out.flush()?;
         eprintln!(
-            "controller-proc replay: {} cycles of {}/{source} replayed with {kind} (recorded: {recorded_kind}): {same} torques bit for bit equal, {differ} different (max |Δu| {max_diff:.3e} N·m), {altered} not comparable (clamped, missed or safe state)",
+            "controller-proc replay: {} cycles of {}/{source} replayed with {kind} (recorded: {recorded_kind}): {same} torques bit for bit equal, {differ} different (max |Δu| {max_diff:.3e} N·m), {altered} not comparable (clamped, missed, safe state or skipped)",
             rows.len(),
             self.run.display(),
         );

@@ -246,7 +246,7 @@ impl RunCmd {
         write_json(&out.join("controller.json"), &report)?;
         runtime::config::write_resolved(out, "controller")?;
         eprintln!(
-            "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped, {} law resumes on return after a loss{}; results in {}",
+            "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped, {} law resumes on return after a loss, {} plant stalls ({} periods skipped), {} plant deaths, {} plants replaced by a restart{}; results in {}",
             c.cycles,
             c.sessions,
             if c.sessions == 1 { "" } else { "s" },
@@ -254,6 +254,10 @@ impl RunCmd {
             c.rejected_samples,
             c.stale_skipped,
             c.loss_resumes,
+            c.plant_stalls,
+            c.plant_skipped_periods,
+            c.plant_deaths,
+            c.plant_replaced,
             if interrupted { " (interrupted)" } else { "" },
             out.display()
         );

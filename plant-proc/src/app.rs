@@ -447,12 +447,13 @@ pub fn run(cli: Cli) -> Result<bool> {
         );
     }
     eprintln!(
-        "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns, {} controller losses, {} takeovers, {} saturated{}; results in {}",
+        "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns ({} periods skipped), {} controller losses, {} takeovers, {} saturated{}; results in {}",
         c.cycles,
         c.deadline_misses,
         c.lost_samples,
         c.rejected_samples,
         c.overruns,
+        c.skipped_periods,
         c.controller_losses,
         c.takeovers,
         c.saturated_cycles,

@@ -33,12 +33,21 @@
 //! incarnation than the current one is accepted only once the current one is lost or gone
 //! (a takeover), else rejected. Lost torques are counted within one controller's session.
 //!
-//! # Overruns
-//! If a cycle starts a whole period or more after its scheduled time (wake lateness ≥ P), it is
-//! counted as an overrun. The schedule is never shifted and no cycle is skipped: the next
-//! `clock_nanosleep` targets a time already past and returns at once, so the loop catches up
-//! and the simulated plant keeps its discrete time k·Ts exactly (what it simulates does not
-//! depend on wall-clock hiccups; only the latency figures show them).
+//! # Overruns and stalls: re-phasing
+//! If a cycle wakes a whole period or more after its scheduled time (wake lateness ≥ P: the
+//! process was stopped, a vCPU paused), it is counted as an overrun and the plant *re-phases*:
+//! the cycles whose instants have passed (this one included) are *skipped*, and the loop sleeps
+//! until the next instant of its original grid t0 + k·P after now and runs that cycle. Running
+//! the missed cycles back to back instead would publish each state at the torque deadline's
+//! edge (the controller's answer racing the next catch-up cycle) for as many cycles as the
+//! stall lasted. A skipped period is simulated with the torque held (the last applied one: the
+//! plant's physics stays on its time grid, t = k·Ts, whatever the wall clock did), gets a trace
+//! row marked `skipped`, and is counted in `cycles` and in `skipped_periods`; its state is
+//! never published. The first state after the stall carries the number of periods skipped
+//! ([`StateSample::skipped_periods`]), so the controller counts the stall instead of lost
+//! samples, and the plant expects the controller's next torque for that state (the skipped
+//! sequence numbers are not lost torques either). The loss timer restarts at the re-phase: the
+//! silence was the plant's own. The schedule itself is never shifted.
 
 pub mod probe;
 
@@ -203,6 +212,9 @@ pub struct TraceRow {
     pub lost: bool,
     /// The torque was clamped to the actuator limit.
     pub saturated: bool,
+    /// A period skipped after a stall (module docs): simulated with the torque held, its
+    /// state never published.
+    pub skipped: bool,
 }
 
 /// Header of `trace.csv`: one row per cycle k of the plant's loop. `k` the cycle; `t` = k·Ts
@@ -210,10 +222,11 @@ pub struct TraceRow {
 /// cycle (N·m, after the actuator clamp or the safe torque/state); `du` = u(k) − u(k−1) (N·m);
 /// `theta` (rad) and `theta_dot` (rad/s) the plant's state published at k; `qp_sweeps` the
 /// controller's Hildreth sweeps for this sample (a count; 0 for laws without a QP);
-/// `qp_limit_hit`, `miss` (the torque missed its deadline), `lost` (the controller was lost)
-/// and `saturated` (the torque was clamped) are 0 or 1. The README, "Metrics", lists them too.
+/// `qp_limit_hit`, `miss` (the torque missed its deadline), `lost` (the controller was lost),
+/// `saturated` (the torque was clamped) and `skipped` (a period skipped after a stall, its
+/// state never published: the torque held) are 0 or 1. The README, "Metrics", lists them too.
 pub const TRACE_HEADER: &str =
-    "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss,lost,saturated";
+    "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss,lost,saturated,skipped";
 
 /// Live counters another thread may read (progress display); relaxed atomics, no lock.
 #[derive(Debug, Default)]
@@ -251,8 +264,12 @@ enum Waited {
 /// How a cycle ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CycleEnd {
-    /// The cycle completed.
-    Done,
+    /// The cycle completed; `next` is the next cycle to run (the cycle + 1, or further after
+    /// a stall: the periods in between were skipped, see the module docs).
+    Done {
+        /// The next cycle number.
+        next: u64,
+    },
     /// SIGINT/SIGTERM arrived; stop the loop.
     Stop,
 }
@@ -409,37 +426,66 @@ impl PlantLoop {
             if k > 0 && k == self.cfg.fail_at_cycle {
                 anyhow::bail!("injected loop error at cycle {k} (--inject-loop-error-at)");
             }
-            if self.cycle(k)? == CycleEnd::Stop {
-                return Ok(true);
+            match self.cycle(k)? {
+                CycleEnd::Stop => return Ok(true),
+                CycleEnd::Done { next } => k = next,
             }
-            k += 1;
         }
         Ok(false)
     }
 
-    /// One cycle k (see the module docs).
+    /// One cycle k (see the module docs); after a stall, the cycle the plant re-phased to
+    /// (`CycleEnd::Done::next` says which comes next).
     pub fn cycle(&mut self, k: u64) -> Result<CycleEnd> {
         let p = self.cfg.period_ns;
-        let due = self.t0 + k * p;
-        // the wake-up is scheduled `rehearsal_ns` before the cycle's instant
-        let sched = due - self.cfg.rehearsal_ns;
-        loop {
-            match sleep_until_ns(sched) {
-                SleepOutcome::Reached => break,
-                SleepOutcome::Interrupted if self.ports.termination_requested() => {
-                    return Ok(CycleEnd::Stop);
+        let mut k = k;
+        // periods skipped before this cycle (a stall), for its state
+        let mut skipped = 0u64;
+        let (due, wake) = loop {
+            let due = self.t0 + k * p;
+            // the wake-up is scheduled `rehearsal_ns` before the cycle's instant
+            let sched = due - self.cfg.rehearsal_ns;
+            loop {
+                match sleep_until_ns(sched) {
+                    SleepOutcome::Reached => break,
+                    SleepOutcome::Interrupted if self.ports.termination_requested() => {
+                        return Ok(CycleEnd::Stop);
+                    }
+                    SleepOutcome::Interrupted => {}
                 }
-                SleepOutcome::Interrupted => {}
             }
-        }
-        if self.ports.termination_requested() {
-            return Ok(CycleEnd::Stop);
-        }
-        let wake = now_ns();
-        let lateness = wake.saturating_sub(sched);
-        self.hists.wake_lateness.record(lateness);
-        if lateness >= p {
+            if self.ports.termination_requested() {
+                return Ok(CycleEnd::Stop);
+            }
+            let wake = now_ns();
+            let lateness = wake.saturating_sub(sched);
+            self.hists.wake_lateness.record(lateness);
+            if lateness < p {
+                break (due, wake);
+            }
+            // a stall: skip this cycle and every one whose instant has passed, and re-phase
+            // to the next instant of the grid after now (module docs)
             self.counters.overruns += 1;
+            let mut n = lateness / p + 1;
+            if self.cfg.cycles > 0 {
+                n = n.min(self.cfg.cycles - k);
+            }
+            self.skip_periods(k, n);
+            k += n;
+            skipped += n;
+            // jitter across a re-phase is not the loop's: the next one is measured afresh
+            self.prev_wake = None;
+            if self.cfg.cycles > 0 && k >= self.cfg.cycles {
+                return Ok(CycleEnd::Done { next: k });
+            }
+        };
+        if skipped > 0 {
+            // the silence was the plant's own: the controller's loss timer restarts, and its
+            // next torque answers the state published now
+            self.last_accept_ns = self.last_accept_ns.max(wake);
+            if let Some((inc, expected, e0)) = self.ctrl {
+                self.ctrl = Some((inc, expected.max(k), e0));
+            }
         }
         if let Some(prev) = self.prev_wake {
             self.hists
@@ -471,7 +517,7 @@ impl PlantLoop {
             } else {
                 0
             },
-            _reserved: 0,
+            skipped_periods: skipped.min(u64::from(u32::MAX)) as u32,
         };
         state.publish_ns = now_ns();
         self.ports.publish_state(&state)?;
@@ -580,6 +626,7 @@ impl PlantLoop {
             miss,
             lost: self.lost.is_some(),
             saturated,
+            skipped: false,
         };
         if self.trace.len() < self.trace.capacity() {
             self.trace.push(row);
@@ -598,7 +645,47 @@ impl PlantLoop {
         for h in self.hists.all_mut() {
             h.tick(now);
         }
-        Ok(CycleEnd::Done)
+        Ok(CycleEnd::Done { next: k + 1 })
+    }
+
+    /// Simulates the `n` periods from cycle `k` on that a stall skipped (module docs): the
+    /// torque held, a trace row each (`skipped`, in the trace's reserved capacity: no
+    /// allocation), counted in `cycles` and `skipped_periods`. No state is published.
+    fn skip_periods(&mut self, k: u64, n: u64) {
+        let ts = self.plant.params().ts;
+        let u = self.last_u;
+        for j in k..k + n {
+            let x = self.plant.state();
+            let row = TraceRow {
+                rec: Record {
+                    k: j,
+                    t: j as f64 * ts,
+                    r: self.last_r,
+                    y: self.plant.output(),
+                    u,
+                    du: 0.0,
+                    theta: x[0],
+                    theta_dot: x[1],
+                    qp_sweeps: 0,
+                    qp_limit_hit: false,
+                },
+                miss: false,
+                lost: self.lost.is_some(),
+                saturated: false,
+                skipped: true,
+            };
+            if self.trace.len() < self.trace.capacity() {
+                self.trace.push(row);
+            } else {
+                self.counters.trace_rows_dropped += 1;
+            }
+            self.plant.advance(u);
+            self.counters.cycles += 1;
+        }
+        self.counters.skipped_periods += n;
+        self.progress
+            .cycles
+            .store(self.counters.cycles, Ordering::Relaxed);
     }
 
     /// A rehearsal state for cycle `k` (the plant's current state, flagged
@@ -619,7 +706,7 @@ impl PlantLoop {
             model: params.model.code(),
             layout_version: WIRE_VERSION,
             flags: common::wire::FLAG_REHEARSAL,
-            _reserved: 0,
+            skipped_periods: 0,
         }
     }
 
@@ -779,7 +866,7 @@ pub fn trace_csv(rows: &[TraceRow]) -> String {
     s.push('\n');
     for r in rows {
         common::sim::csv_row(&r.rec, &mut s);
-        for b in [r.miss, r.lost, r.saturated] {
+        for b in [r.miss, r.lost, r.saturated, r.skipped] {
             s.push(',');
             s.push(if b { '1' } else { '0' });
         }

@@ -97,7 +97,7 @@ fn main() {
             model: 3,
             layout_version: WIRE_VERSION,
             flags: 0,
-            _reserved: 0,
+            skipped_periods: 0,
         });
         s.send().unwrap();
         let c = now_ns();

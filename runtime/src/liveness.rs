@@ -6,12 +6,31 @@
 //! its `UniqueNodeId` and opens a *pidfd* for it (`pidfd_open(2)`, Linux ≥ 5.3). It then blocks
 //! in `poll(2)` on those descriptors: the kernel makes a pidfd readable the instant its process
 //! exits, however it ends (clean exit, SIGKILL, crash), so a dead peer is noticed within
-//! microseconds of its death, not after a polling interval. It then looks at the peer's node
-//! again: a node left in iceoryx2's `Dead` state means the process died without leaving the
-//! domain (killed, crashed); the watch counts a *death*, removes the dead node's resources
-//! (`Node::try_cleanup_dead_nodes`, which also releases its ports so that a new peer can take
-//! its place) and records the time. A process that exited cleanly removed its node itself;
-//! that is counted as a *leave*.
+//! microseconds of its death, not after a polling interval. It then looks at the peer's nodes
+//! again and classifies the end:
+//!
+//! - *replaced*: another live node of the peer's name is listed (a new incarnation started
+//!   before the watch looked, e.g. a plant restarted within milliseconds of its SIGKILL). Its
+//!   start-up clean-up may already have removed the dead node, so whether the old process was
+//!   killed or exited cleanly is not asked: the peer is there, and that is what counts;
+//! - *death*: the node is left in iceoryx2's `Dead` state (the process died without leaving
+//!   the domain: killed, crashed), and no other peer node is alive;
+//! - *leave*: the node is gone and no other peer node is alive: the process removed it itself
+//!   (a clean exit).
+//!
+//! The watch removes the dead nodes' resources (`Node::try_cleanup_dead_nodes`, which also
+//! releases their ports so that a new peer can take its place) and records the time.
+//!
+//! # One consistent look at the registry
+//!
+//! Every listing is taken under the exclusive node-creation lock ([`crate::transport::node`]),
+//! tried for at most [`LIST_LOCK_TIMEOUT`] (never blocking on another process for longer;
+//! without it the list is read as it is). Node creations of these processes hold the shared
+//! lock, so the listing never sees a half-made node, and a node created during the look is
+//! seen on the next one. Which process removed a dead node first (the new peer's start-up
+//! clean-up, this watch, the recorder) then changes nothing for a restart: the new peer's
+//! node is registered before its clean-up runs, so an old node found gone comes with the new
+//! one alive, a replacement.
 //!
 //! Discovery of a new peer (none known yet, or a new controller taking over) is a short poll of
 //! the node registry (every [`DISCOVERY_INTERVAL`]); detection of its end is not polled.
@@ -32,6 +51,10 @@ use iceoryx2::prelude::*;
 /// a known peer is signalled by the kernel at once).
 pub const DISCOVERY_INTERVAL: Duration = Duration::from_millis(20);
 
+/// How long the watch tries for the exclusive node-creation lock before it lists the registry
+/// without it (a node creation holds the shared lock for well under a millisecond).
+pub const LIST_LOCK_TIMEOUT: Duration = Duration::from_millis(100);
+
 /// What the watch has seen, shared with the loop (all relaxed atomics, latched counts).
 #[derive(Debug, Default)]
 pub struct PeerEvents {
@@ -39,6 +62,12 @@ pub struct PeerEvents {
     pub deaths: AtomicU64,
     /// Peer processes that exited after leaving the domain cleanly.
     pub leaves: AtomicU64,
+    /// Peer processes that ended while another live node of the peer's name was listed (a
+    /// new incarnation had already started: a restart), however they ended.
+    pub replaced: AtomicU64,
+    /// Of `replaced`, the ends whose node was still listed as dead when the watch looked
+    /// (killed or crashed; 0 when the new peer had already removed it).
+    pub replaced_dead: AtomicU64,
     /// CLOCK_MONOTONIC time (ns) at which the last death or leave was noticed (0: never).
     pub last_end_ns: AtomicU64,
     /// Dead nodes removed.
@@ -56,10 +85,13 @@ impl PeerEvents {
         self.found.load(Ordering::Acquire) > 0
     }
 
-    /// Deaths + leaves: changes whenever a peer process ended. One relaxed load each.
+    /// Deaths + leaves + replacements: changes whenever a peer process ended. One relaxed
+    /// load each.
     #[inline]
     pub fn ends(&self) -> u64 {
-        self.deaths.load(Ordering::Acquire) + self.leaves.load(Ordering::Acquire)
+        self.deaths.load(Ordering::Acquire)
+            + self.leaves.load(Ordering::Acquire)
+            + self.replaced.load(Ordering::Acquire)
     }
 }
 
@@ -84,9 +116,18 @@ fn close_fd(fd: libc::c_int) {
     unsafe { libc::close(fd) };
 }
 
-/// Nodes named `name` in the domain of `config`: (node id, pid) of the live ones, and the ids
-/// of the dead ones.
-fn peer_nodes(config: &iceoryx2::config::Config, name: &str) -> (Vec<(u128, i32)>, Vec<u128>) {
+/// A node's id and its process id.
+type NodePid = (u128, i32);
+
+/// Nodes named `name` in the domain of `config`: (node id, pid) of the live ones and of the
+/// dead ones; listed under the exclusive node-creation lock when it can be had within
+/// [`LIST_LOCK_TIMEOUT`] (module docs).
+fn peer_nodes(
+    domain: &str,
+    config: &iceoryx2::config::Config,
+    name: &str,
+) -> (Vec<NodePid>, Vec<NodePid>) {
+    let _lock = crate::transport::node::CreationLock::try_exclusive(domain, LIST_LOCK_TIMEOUT);
     let mut alive = Vec::new();
     let mut dead = Vec::new();
     let named = |d: &Option<iceoryx2::node::NodeDetails>| {
@@ -99,7 +140,10 @@ fn peer_nodes(config: &iceoryx2::config::Config, name: &str) -> (Vec<(u128, i32)
                     alive.push((view.id().value(), pid.value()));
                 }
             }
-            NodeState::Dead(view) if named(view.details()) => dead.push(view.id().value()),
+            NodeState::Dead(view) if named(view.details()) => {
+                let pid = view.id().pid::<ipc::Service>().map_or(-1, |p| p.value());
+                dead.push((view.id().value(), pid));
+            }
             _ => {}
         }
         CallbackProgression::Continue
@@ -147,10 +191,67 @@ impl PeerWatch {
         Arc::clone(&self.events)
     }
 
-    /// Whether a peer was found dead (killed or crashed) at least once.
+    /// Whether a peer was found dead (killed or crashed) at least once, replaced or not.
     pub fn peer_died(&self) -> bool {
-        self.events.deaths.load(Ordering::Relaxed) > 0
+        self.events.deaths.load(Ordering::Relaxed)
+            + self.events.replaced_dead.load(Ordering::Relaxed)
+            > 0
     }
+}
+
+/// How the watch classified one ended (or found dead) peer node (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum End {
+    Replaced { dead: bool },
+    Death,
+    Leave,
+}
+
+/// The end of node `id`: `dead` (listed as dead) and the live nodes of the peer's name
+/// (`alive`, with `ended` the nodes whose processes are known to have exited).
+fn classify(id: u128, dead: bool, alive: &[NodePid], ended: &[u128]) -> End {
+    if alive.iter().any(|(a, _)| *a != id && !ended.contains(a)) {
+        End::Replaced { dead }
+    } else if dead {
+        End::Death
+    } else {
+        End::Leave
+    }
+}
+
+/// Whether process `pid` is still running: a pidfd can be opened for it and is not readable
+/// (the kernel makes it readable once the process has exited, zombie or not).
+fn process_alive(pid: i32) -> bool {
+    if pid <= 0 {
+        return false;
+    }
+    let Some(fd) = pidfd_open(pid) else {
+        return false;
+    };
+    let mut p = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid pollfd entry; a zero timeout never blocks.
+    let rc = unsafe { libc::poll(&raw mut p, 1, 0) };
+    close_fd(fd);
+    rc == 0
+}
+
+fn count(ev: &PeerEvents, end: End, noticed: u64) {
+    ev.last_end_ns.store(noticed, Ordering::Relaxed);
+    let c = match end {
+        End::Replaced { dead } => {
+            if dead {
+                ev.replaced_dead.fetch_add(1, Ordering::Relaxed);
+            }
+            &ev.replaced
+        }
+        End::Death => &ev.deaths,
+        End::Leave => &ev.leaves,
+    };
+    c.fetch_add(1, Ordering::Release);
 }
 
 fn watch(
@@ -160,32 +261,34 @@ fn watch(
     ev: &PeerEvents,
     stop: &AtomicBool,
 ) {
-    // the peers being watched: (node id, pidfd); dead node ids already counted
+    // the peers being watched: (node id, pidfd); node ids whose end was already counted
     let mut watched: Vec<(u128, libc::c_int)> = Vec::new();
     let mut counted: Vec<u128> = Vec::new();
-    // counts the dead nodes not counted yet, removes them; returns how many were new
-    let mut reap = |dead: &[u128], noticed: u64| -> u64 {
-        let new: Vec<u128> = dead
-            .iter()
-            .copied()
-            .filter(|id| !counted.contains(id))
-            .collect();
-        if new.is_empty() {
-            return 0;
-        }
-        counted.extend(&new);
-        ev.last_end_ns.store(noticed, Ordering::Relaxed);
-        ev.deaths.fetch_add(new.len() as u64, Ordering::Release);
-        ev.cleaned
-            .fetch_add(cleanup_dead(domain, config), Ordering::Relaxed);
-        new.len() as u64
-    };
     while !stop.load(Ordering::Relaxed) {
-        let (alive, dead) = peer_nodes(config, peer);
-        // a peer that died before we could watch it
-        reap(&dead, crate::clock::now_ns());
+        let (alive, dead) = peer_nodes(domain, config, peer);
+        // A peer that died before we could watch it. A node listed dead whose process still
+        // exists is not: iceoryx2 lists a node as dead while it is being removed (a clean
+        // exit in progress, a refused second plant leaving) or cleaned up; a watched node
+        // is judged when its pidfd fires, never here.
+        let noticed = crate::clock::now_ns();
+        let mut new_dead = false;
+        for &(id, pid) in &dead {
+            if !counted.contains(&id)
+                && !watched.iter().any(|(w, _)| *w == id)
+                && !process_alive(pid)
+            {
+                counted.push(id);
+                count(ev, classify(id, true, &alive, &[]), noticed);
+                new_dead = true;
+            }
+        }
+        if new_dead {
+            ev.cleaned
+                .fetch_add(cleanup_dead(domain, config), Ordering::Relaxed);
+        }
         for (id, pid) in alive {
             if !watched.iter().any(|(w, _)| *w == id)
+                && !counted.contains(&id)
                 && let Some(fd) = pidfd_open(pid)
             {
                 watched.push((id, fd));
@@ -223,14 +326,23 @@ fn watch(
                 ended.push(watched.remove(i).0);
             }
         }
-        // died (left its node behind, now Dead) or left (removed its node itself)?
-        let (_, dead) = peer_nodes(config, peer);
-        let died = ended.iter().filter(|id| dead.contains(id)).count() as u64;
-        reap(&dead, noticed);
-        let left = ended.len() as u64 - died;
-        if left > 0 {
-            ev.last_end_ns.store(noticed, Ordering::Relaxed);
-            ev.leaves.fetch_add(left, Ordering::Release);
+        // replaced (another peer node is alive), died (left its node behind, now Dead) or
+        // left (removed its node itself)?
+        let (alive, dead) = peer_nodes(domain, config, peer);
+        let dead_ids: Vec<u128> = dead.iter().map(|&(id, _)| id).collect();
+        for &id in &ended {
+            if !counted.contains(&id) {
+                counted.push(id);
+                count(
+                    ev,
+                    classify(id, dead_ids.contains(&id), &alive, &ended),
+                    noticed,
+                );
+            }
+        }
+        if ended.iter().any(|id| dead_ids.contains(id)) {
+            ev.cleaned
+                .fetch_add(cleanup_dead(domain, config), Ordering::Relaxed);
         }
     }
     for (_, fd) in watched {
@@ -258,5 +370,27 @@ pub fn new_incarnation() -> u64 {
         if n == 8 && v != 0 {
             return v;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_end_beside_another_live_peer_node_is_a_replacement_however_it_ended() {
+        let new = [(2u128, 20)];
+        assert_eq!(classify(1, true, &new, &[1]), End::Replaced { dead: true });
+        // the new peer's clean-up removed the dead node before the watch looked
+        assert_eq!(
+            classify(1, false, &new, &[1]),
+            End::Replaced { dead: false }
+        );
+        // alone: the node tells
+        assert_eq!(classify(1, true, &[], &[1]), End::Death);
+        assert_eq!(classify(1, false, &[], &[1]), End::Leave);
+        // a node whose own process ended in the same batch replaces nothing
+        assert_eq!(classify(1, false, &new, &[1, 2]), End::Leave);
+        assert_eq!(classify(1, false, &[(1, 10)], &[1]), End::Leave);
     }
 }

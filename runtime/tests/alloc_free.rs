@@ -72,7 +72,7 @@ fn state(seq: u64) -> StateSample {
         model: 0,
         layout_version: WIRE_VERSION,
         flags: 0,
-        _reserved: 0,
+        skipped_periods: 0,
     }
 }
 

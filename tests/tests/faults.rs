@@ -309,6 +309,155 @@ fn a_plant_restarted_within_20ms_of_a_sigkill_is_a_new_session() {
     assert_eq!(cj["counters"]["plant_deaths"], 1, "{}", cj["counters"]);
 }
 
+/// Whether a plant's stderr says its controller was lost and no controller took over after
+/// that (the plant was abandoned).
+fn abandoned(log: &str) -> bool {
+    let lost = log.rfind("controller lost at cycle");
+    let back = log.rfind("a controller took over at cycle");
+    match (lost, back) {
+        (Some(l), Some(b)) => l > b,
+        (Some(_), None) => true,
+        _ => false,
+    }
+}
+
+#[test]
+fn fifty_fast_plant_restarts_never_abandon_a_plant() {
+    let _s = serial();
+    let (domain, out) = scratch("restart50");
+    const RESTARTS: u64 = 50;
+    let common = ["--period-ms", "20"];
+    let mut c = controller(
+        &domain,
+        &out.join("c"),
+        &[&["--cycles", "0"][..], &common].concat(),
+    );
+    let plant_args = |cycles: &'static str| {
+        [
+            &["--cycles", cycles, "--no-probe", "--capacity", "5000"][..],
+            &common,
+        ]
+        .concat()
+    };
+    let mut p = plant(&domain, &out.join("p0"), &plant_args("0"));
+    let (mut abandoned_plants, mut transient_losses) = (Vec::new(), 0u64);
+    let (mut delays, mut exit_times, mut held_restarts) = (Vec::new(), Vec::new(), 0u64);
+    let t0 = Instant::now();
+    for i in 0..RESTARTS {
+        // long enough for the plant to start and be served (~0.2 s) and run ~20 periods
+        sleep_s(0.6);
+        if c.try_wait().expect("try_wait").is_some() {
+            signal(&p, libc::SIGKILL);
+            let old = finish(p);
+            let co = finish(c);
+            panic!(
+                "restart {i}: the controller ended while a plant was running\n{}",
+                logs(&old, &co)
+            );
+        }
+        let exited_by_itself = p.try_wait().expect("try_wait").is_some();
+        // the delay counts from the old plant's death (its exit as its parent sees it, as a
+        // supervisor restarting it would): started earlier, the new plant would find the old
+        // one still alive and refuse to be a second plant, rightly
+        let delay = Duration::from_micros(i * 20_000 / (RESTARTS - 1));
+        // every fifth restart with the controller stopped meanwhile: its watch cannot look
+        // before the new plant's start-up clean-up has removed the dead plant's node (the race
+        // of issue 17, made certain)
+        let held = i % 5 == 2;
+        if held {
+            signal(&c, libc::SIGSTOP);
+        }
+        signal(&p, libc::SIGKILL);
+        let killed = Instant::now();
+        let _ = p.wait();
+        exit_times.push(killed.elapsed());
+        let t = Instant::now();
+        while t.elapsed() < delay {
+            std::hint::spin_loop();
+        }
+        let last = i == RESTARTS - 1;
+        let next = plant(
+            &domain,
+            &out.join(format!("p{}", i + 1)),
+            &plant_args(if last { "50" } else { "0" }),
+        );
+        delays.push(t.elapsed());
+        if held {
+            // the controller resumes once the new plant's node is registered (its start-up
+            // clean-up of the dead node follows at once) and before its first state (~100 ms
+            // later): the controller waits for states while its watch finds the old node gone
+            held_restarts += 1;
+            let pid = next.id() as i32;
+            let t = Instant::now();
+            while !runtime::transport::live_nodes(&domain)
+                .unwrap_or_default()
+                .iter()
+                .any(|(n, p)| n == "plant" && *p == pid)
+                && t.elapsed() < Duration::from_secs(3)
+            {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            sleep_s(0.01);
+            signal(&c, libc::SIGCONT);
+        }
+        let old = finish(std::mem::replace(&mut p, next));
+        let log = stderr(&old);
+        if exited_by_itself || abandoned(&log) {
+            abandoned_plants.push(format!(
+                "plant {i} (status {:?}, died {delay:?} before its successor started):\n{log}",
+                old.status.code()
+            ));
+        } else if log.contains("controller lost at cycle") {
+            transient_losses += 1;
+        }
+    }
+    let po = finish(p);
+    let plant_end = Instant::now();
+    let co = finish(c);
+    let ctrl_after_plant = plant_end.elapsed();
+    let log = format!("{}\n{}", stderr(&po), stderr(&co));
+    let max_delay = delays.iter().max().copied().unwrap_or_default();
+    eprintln!(
+        "restart50: {RESTARTS} restarts in {:?}; SIGKILL to reaped {:?}..{:?}; restart delays after the death {:?}..{max_delay:?}; {} abandoned, {transient_losses} plants lost their controller for a while and were taken over again; the controller ended {ctrl_after_plant:?} after the last plant",
+        t0.elapsed(),
+        exit_times.iter().min().copied().unwrap_or_default(),
+        exit_times.iter().max().copied().unwrap_or_default(),
+        delays.iter().min().copied().unwrap_or_default(),
+        abandoned_plants.len()
+    );
+    assert!(
+        abandoned_plants.is_empty(),
+        "{} of {RESTARTS} plants abandoned:\n{}",
+        abandoned_plants.len(),
+        abandoned_plants.join("\n")
+    );
+    // the last plant was served to its end, and the controller saw it leave
+    assert_eq!(po.status.code(), Some(0), "{log}");
+    assert_eq!(co.status.code(), Some(0), "no false 'died' exit\n{log}");
+    assert!(!stderr(&co).contains("died"), "{log}");
+    assert!(stderr(&co).contains("the plant left"), "{log}");
+    assert!(
+        ctrl_after_plant < Duration::from_secs(2),
+        "the controller ended {ctrl_after_plant:?} after the last plant (rejoin timeout 5 s)\n{log}"
+    );
+    let pj = read_json(&out.join(format!("p{RESTARTS}")).join("plant.json"));
+    let pc = &pj["counters"];
+    assert_eq!(pc["controller_losses"], 0, "last plant: {pc}\n{log}");
+    assert_eq!(pc["cycles"], 50, "{pc}");
+    let cc = &read_json(&out.join("c").join("controller.json"))["counters"];
+    let n = |k: &str| cc[k].as_u64().unwrap_or(0);
+    eprintln!(
+        "restart50: controller: {} sessions, {} plant deaths, {} replaced ({held_restarts} restarts with the controller stopped)",
+        n("sessions"),
+        n("plant_deaths"),
+        n("plant_replaced")
+    );
+    assert_eq!(n("plant_deaths") + n("plant_replaced"), RESTARTS, "{cc}");
+    // the held restarts found the dead node already removed, or (a slow start) still there
+    assert!(n("plant_replaced") > 0, "no restart raced the watch: {cc}");
+    assert_eq!(n("sessions"), RESTARTS + 1, "every plant was served: {cc}");
+}
+
 fn mismatch(controller_first: bool, plant_args: &[&str], needle: &str) {
     let _s = serial();
     let (domain, out) = scratch("mismatch");
@@ -415,6 +564,97 @@ fn after_a_stall_the_controller_answers_only_the_newest_state() {
     assert_balanced(&out, "stall");
 }
 
+#[test]
+fn after_a_plant_stall_the_plant_rephases_and_both_count_it() {
+    let _s = serial();
+    let (domain, out) = scratch("pstall");
+    let common = ["--period-ms", "20"];
+    let c = controller(
+        &domain,
+        &out.join("c"),
+        &[&["--cycles", "0"][..], &common].concat(),
+    );
+    let p = plant(&domain, &out, &[&["--cycles", "500"][..], &common].concat());
+    sleep_s(3.0);
+    signal(&p, libc::SIGSTOP);
+    sleep_s(2.0); // 100 periods of 20 ms
+    signal(&p, libc::SIGCONT);
+    let po = finish(p);
+    let co = finish(c);
+    let log = format!("{}\n{}", stderr(&po), stderr(&co));
+    assert_eq!(po.status.code(), Some(0), "{log}");
+    assert_eq!(co.status.code(), Some(0), "{log}");
+    let pj = read_json(&out.join("plant.json"));
+    let cj = read_json(&out.join("c").join("controller.json"));
+    let (pc, cc) = (&pj["counters"], &cj["counters"]);
+    let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or_else(|| panic!("{k}: {v}"));
+    let skipped = n(pc, "skipped_periods");
+    let lat = &cj["histograms"]["state_latency_ns"];
+    eprintln!(
+        "plant stall 2 s at 20 ms: overruns {}, skipped periods {skipped}, deadline misses {}, late torques {}, lost {}/{}; controller: stalls {}, skipped periods {}, stale skipped {}, state latency p90 {:.3} ms, max {:.3} ms",
+        n(pc, "overruns"),
+        n(pc, "deadline_misses"),
+        n(pc, "late_torques"),
+        n(pc, "lost_samples"),
+        n(cc, "lost_samples"),
+        n(cc, "plant_stalls"),
+        n(cc, "plant_skipped_periods"),
+        n(cc, "stale_skipped"),
+        lat["p90"].as_f64().unwrap() / 1e6,
+        lat["max"].as_f64().unwrap() / 1e6,
+    );
+    // every period is counted and traced, on the time grid: k = 0..cycles, the skipped ones
+    // marked
+    assert_eq!(n(pc, "cycles"), 500, "{pc}");
+    let text = std::fs::read_to_string(out.join("trace.csv")).expect("trace.csv");
+    let (h, rows) = parse_csv(&text);
+    let col = |name: &str| h.iter().position(|c| c == name).expect(name);
+    assert_eq!(h.last().map(String::as_str), Some("skipped"), "{h:?}");
+    assert_eq!(rows.len(), 500);
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r[col("k")], i as f64, "trace row {i}");
+    }
+    // the runs of skipped rows: the SIGSTOP's, and any stall of this VM's own (~25 ms pauses)
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    for (i, r) in rows.iter().enumerate() {
+        if r[col("skipped")] == 1.0 {
+            match runs.last_mut() {
+                Some((_, end)) if *end + 1 == i => *end = i,
+                _ => runs.push((i, i)),
+            }
+        }
+    }
+    let marked: u64 = runs.iter().map(|(a, b)| (b - a + 1) as u64).sum();
+    let &(first, last) = runs
+        .iter()
+        .max_by_key(|(a, b)| b - a)
+        .expect("a run of skipped rows");
+    let misses_near = rows[first.saturating_sub(2)..(last + 10).min(rows.len())]
+        .iter()
+        .filter(|r| r[col("miss")] == 1.0)
+        .count();
+    eprintln!(
+        "plant stall: skipped rows {runs:?}; {misses_near} deadline misses from 2 cycles before the stall to 10 after it"
+    );
+    assert_eq!(marked, skipped, "skipped rows in trace.csv");
+    assert!(
+        ((last - first + 1) as u64).abs_diff(100) <= 3,
+        "the SIGSTOP skipped {} periods: {runs:?}",
+        last - first + 1
+    );
+    // one re-phase per stall: not 100 cycles back to back at the deadline's edge
+    assert_eq!(n(pc, "overruns"), runs.len() as u64, "{pc}");
+    assert!(runs.len() <= 2, "{runs:?}");
+    assert!(misses_near <= 1, "{pc}");
+    // (misses elsewhere are this VM's; a few at most)
+    assert!(n(pc, "deadline_misses") <= 4, "{pc}");
+    assert_eq!(n(pc, "lost_samples"), 0, "{pc}");
+    assert_eq!(n(cc, "lost_samples"), 0, "{cc}");
+    assert_eq!(n(cc, "plant_stalls"), runs.len() as u64, "{cc}");
+    assert_eq!(n(cc, "plant_skipped_periods"), skipped, "{cc}");
+    assert_balanced(&out, "plant stall");
+}
+
 const PERIOD_NS: u64 = 20_000_000;
 
 fn state(seq: u64, inc: u64) -> StateSample {
@@ -431,7 +671,7 @@ fn state(seq: u64, inc: u64) -> StateSample {
         model: common::ModelKind::Inverted.code(),
         layout_version: WIRE_VERSION,
         flags: 0,
-        _reserved: 0,
+        skipped_periods: 0,
     }
 }
 

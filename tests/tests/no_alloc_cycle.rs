@@ -117,9 +117,11 @@ fn run(law: LawKind, wake: WakeMode) {
         let (reh_before, ans_before) = (lp.counters.rehearsals, lp.counters.cycles);
         let before = rtalloc::thread_counts();
         // every state is answered, or skipped because a newer one was queued (a stall of
-        // this noisy VM): run until all of them are accounted for
-        let handled =
-            |c: &controller_proc::ControllerCounters| c.cycles + c.stale_skipped + c.lost_samples;
+        // this noisy VM), or never published because the plant skipped its period (a stall
+        // of the plant): run until all of them are accounted for
+        let handled = |c: &controller_proc::ControllerCounters| {
+            c.cycles + c.stale_skipped + c.lost_samples + c.plant_skipped_periods
+        };
         while handled(&lp.counters) < CYCLES {
             lp.cycle().unwrap();
         }
@@ -169,12 +171,19 @@ fn run(law: LawKind, wake: WakeMode) {
     let plant_rt = make_this_thread_rt(0);
     lp.start_at(runtime::clock::now_ns() + 20_000_000).unwrap();
     rtalloc::enable_pool_for_this_thread();
-    for k in 0..WARMUP {
-        lp.cycle(k).unwrap();
+    // the cycle to run next (a stall of this VM makes the plant skip periods: see PlantLoop)
+    let mut k = 0;
+    let step = |lp: &mut PlantLoop, k: &mut u64| match lp.cycle(*k).unwrap() {
+        plant_proc::CycleEnd::Done { next } => *k = next,
+        plant_proc::CycleEnd::Stop => panic!("the plant stopped"),
+    };
+    while k < WARMUP {
+        step(&mut lp, &mut k);
     }
     let before = rtalloc::thread_counts();
-    for k in WARMUP..CYCLES {
-        lp.cycle(k).unwrap();
+    let skipped_before = lp.counters.skipped_periods;
+    while k < CYCLES {
+        step(&mut lp, &mut k);
     }
     let after = rtalloc::thread_counts();
     rtalloc::disable_pool_for_this_thread();
@@ -184,12 +193,18 @@ fn run(law: LawKind, wake: WakeMode) {
     tap_stop.store(true, Ordering::Release);
     let (tap_states, tap_torques) = tap_thread.join().expect("tap thread");
     // the tap was attached through the loop: it saw every state and every answer
-    assert_eq!(tap_states, CYCLES, "{law}: states the tap received");
+    let skipped = lp.counters.skipped_periods;
+    assert_eq!(
+        tap_states,
+        CYCLES - skipped,
+        "{law}: states the tap received"
+    );
     assert_eq!(tap_torques, cc.cycles, "{law}: torques the tap received");
     let n = CYCLES - WARMUP;
     assert_eq!(lp.counters.cycles, CYCLES);
+    assert_eq!(cc.plant_skipped_periods, skipped, "{law}: {cc:?}");
     assert_eq!(
-        cc.cycles + cc.stale_skipped + cc.lost_samples,
+        cc.cycles + cc.stale_skipped + cc.lost_samples + cc.plant_skipped_periods,
         CYCLES,
         "{law}: the controller answered (or skipped as stale) every sample"
     );
@@ -217,7 +232,8 @@ fn run(law: LawKind, wake: WakeMode) {
     // the plant publishes two per cycle (the rehearsal and the state); the controller one per
     // answer plus one per rehearsal it echoed (a rehearsal found behind a newer state is not
     // echoed: the newest state wins)
-    assert_eq!(plant_pool, 2 * n, "{law}: plant pool allocations");
+    let n_run = n - (skipped - skipped_before);
+    assert_eq!(plant_pool, 2 * n_run, "{law}: plant pool allocations");
     assert_eq!(
         ctrl_pool,
         answered + echoed,

@@ -246,7 +246,7 @@ mod tests {
             model: 0,
             layout_version: WIRE_VERSION,
             flags: 0,
-            _reserved: 0,
+            skipped_periods: 0,
         }
     }
 

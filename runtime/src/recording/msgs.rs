@@ -187,7 +187,7 @@ mod tests {
             model: 0,
             layout_version: common::wire::WIRE_VERSION,
             flags: 0,
-            _reserved: 0,
+            skipped_periods: 0,
         }
     }
 

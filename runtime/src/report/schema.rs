@@ -44,8 +44,13 @@ pub struct PlantCounters {
     pub deadline_misses: u64,
     /// Cycles that applied the safe torque.
     pub safe_torque_cycles: u64,
-    /// Cycles that started a period or more late.
+    /// Cycles that started a period or more late (each one a stall: the plant re-phased).
     pub overruns: u64,
+    /// Periods skipped after stalls: simulated with the torque held, their states never
+    /// published (counted in `cycles` too; trace.csv's `skipped` rows). (Absent in files
+    /// written before it existed: 0.)
+    #[serde(default)]
+    pub skipped_periods: u64,
     /// Torques that arrived after their cycle's deadline (discarded).
     pub late_torques: u64,
     /// Trace rows not kept because the trace was full.
@@ -104,8 +109,22 @@ pub struct ControllerCounters {
     pub loss_resumes: u64,
     /// Valid states not answered because a newer one was already queued (after a stall).
     pub stale_skipped: u64,
-    /// Plant processes found dead (killed or crashed) during the run.
+    /// Plant processes found dead (killed or crashed) during the run, with no other plant
+    /// process alive.
     pub plant_deaths: u64,
+    /// Plant processes that ended while a newer plant process was already alive (a fast
+    /// restart): served on as a new session, neither an end of the run nor a death waited
+    /// for. (Absent in files written before it existed: 0.)
+    #[serde(default)]
+    pub plant_replaced: u64,
+    /// Stalls of the plant seen: states that said the plant had skipped periods before them
+    /// (`StateSample::skipped_periods`). (Absent in files written before it existed: 0.)
+    #[serde(default)]
+    pub plant_stalls: u64,
+    /// Periods the plant said it skipped, summed over `plant_stalls`; their sequence numbers
+    /// are not counted in `lost_samples`. (Absent in files written before it existed: 0.)
+    #[serde(default)]
+    pub plant_skipped_periods: u64,
     /// Rejected samples by reason (their sum is `rejected_samples`).
     pub rejected: RejectionCounts,
 }
@@ -433,6 +452,17 @@ pub struct Report {
     pub safe_torque_cycles: u64,
     /// Plant cycles that started a period or more late.
     pub overruns: u64,
+    /// Periods the plant skipped after stalls (see `PlantCounters::skipped_periods`).
+    #[serde(default)]
+    pub skipped_periods: u64,
+    /// Plant stalls the controller saw, and the periods they skipped by its count (see
+    /// `ControllerCounters::plant_stalls`).
+    #[serde(default)]
+    pub plant_stalls: u64,
+    /// Plant processes that ended while a newer one was already alive (a fast restart; see
+    /// `ControllerCounters::plant_replaced`).
+    #[serde(default)]
+    pub plant_replaced: u64,
     /// Torques that arrived after their deadline.
     pub late_torques: u64,
     /// What the plant's supervisor did.

@@ -69,14 +69,17 @@ pub fn text_report(r: &Report) -> String {
     }
     let _ = writeln!(
         s,
-        "cycles {} | lost {} | rejected {} | deadline misses {} | safe-torque cycles {} | overruns {} | late torques {}{}",
+        "cycles {} | lost {} | rejected {} | deadline misses {} | safe-torque cycles {} | overruns {} | skipped periods {} (stalls seen by the controller {}) | late torques {} | plant restarts replaced {}{}",
         r.cycles,
         r.lost_samples,
         r.rejected_samples,
         r.deadline_misses,
         r.safe_torque_cycles,
         r.overruns,
+        r.skipped_periods,
+        r.plant_stalls,
         r.late_torques,
+        r.plant_replaced,
         if r.interrupted { " | INTERRUPTED" } else { "" }
     );
     let sup = &r.supervisor;

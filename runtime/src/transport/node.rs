@@ -35,7 +35,7 @@ use super::TransportError;
 
 /// A `flock` on this user's private root directory, released on drop (closing the file).
 #[derive(Debug)]
-pub(super) struct CreationLock {
+pub(crate) struct CreationLock {
     _dir: std::fs::File,
 }
 
@@ -48,6 +48,26 @@ impl CreationLock {
     /// Exclusive: held while the domain's nodes are counted and its segment removed.
     pub(super) fn exclusive(domain: &str) -> Result<Self, TransportError> {
         Self::take(domain, libc::LOCK_EX)
+    }
+
+    /// Exclusive, tried without blocking every millisecond for at most `timeout`: `None` if
+    /// the lock could not be had in that time (a creation holding it that long is stuck; the
+    /// caller goes on without it) or the directory cannot be opened. For the peer watch
+    /// ([`crate::liveness`]), which must never block on another process.
+    pub(crate) fn try_exclusive(domain: &str, timeout: std::time::Duration) -> Option<Self> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            match Self::take(domain, libc::LOCK_EX | libc::LOCK_NB) {
+                Ok(lock) => return Some(lock),
+                Err(TransportError::Lock { source, .. })
+                    if source.raw_os_error() == Some(libc::EWOULDBLOCK)
+                        && std::time::Instant::now() < deadline =>
+                {
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                Err(_) => return None,
+            }
+        }
     }
 
     fn take(domain: &str, op: libc::c_int) -> Result<Self, TransportError> {
