@@ -283,7 +283,7 @@ impl RunCmd {
             eprintln!("controller-proc: error: {f}");
         }
         eprintln!(
-            "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped, {} law resumes on return after a loss{}; results in {}",
+            "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped, {} law resumes on return after a loss, {} plant stalls ({} periods skipped), {} plant deaths, {} plants replaced by a restart{}; results in {}",
             c.cycles,
             c.sessions,
             if c.sessions == 1 { "" } else { "s" },
@@ -291,6 +291,10 @@ impl RunCmd {
             c.rejected_samples,
             c.stale_skipped,
             c.loss_resumes,
+            c.plant_stalls,
+            c.plant_skipped_periods,
+            c.plant_deaths,
+            c.plant_replaced,
             if interrupted { " (interrupted)" } else { "" },
             out.display()
         );
