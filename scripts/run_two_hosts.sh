@@ -27,7 +27,8 @@
 # (DIR must not be under /tmp or /dev/shm, which are private to each host), the tunnels
 # `--reactive --poll MS --listener <the service their process writes>` (--tunnel-poll,
 # default 10; --no-reactive: polling alone), the tunnel binary from --tunnel, else
-# $IOX2_LINK_TUNNEL_ZENOH, else iox2-link-tunnel-zenoh on PATH.
+# $IOX2_LINK_TUNNEL_ZENOH, else iox2-link-tunnel-zenoh on PATH, else where .ci/run installs it
+# (<target>/tools/zenoh-tunnel/bin/).
 # Flags that run.sh passes to one process or both are passed the same way (--model,
 # --scenario, --plant, --wake, --domain, --priority, --controller-loss-ms, ...). Nothing is
 # pinned: both hosts share this machine's CPUs. The plant's rehearsal is off (--rehearsal-us 0)
@@ -83,6 +84,9 @@ for t in ip unshare mount; do
   command -v "$t" >/dev/null 2>&1 || { echo "$me: error: $t is not installed (Debian: apt-get install iproute2 util-linux)" >&2; exit 2; }
 done
 [ -n "$tunnel" ] || tunnel=${IOX2_LINK_TUNNEL_ZENOH:-$(command -v iox2-link-tunnel-zenoh || true)}
+# where .ci/run installs it (cargo install --root <target>/tools/zenoh-tunnel)
+installed="${CARGO_TARGET_DIR:-$here/target}/tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh"
+[ -n "$tunnel" ] || [ ! -x "$installed" ] || tunnel=$installed
 if [ -z "$tunnel" ] || [ ! -x "$tunnel" ]; then
   echo "$me: error: the tunnel binary iox2-link-tunnel-zenoh was not found (--tunnel PATH, or cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0)" >&2
   exit 2
@@ -199,10 +203,18 @@ mkdir -m 700 /tmp/pendulum-rt-0
 unset XDG_RUNTIME_DIR
 extra=()
 [ "$REACTIVE" = 0 ] || extra=(--listener "$wake")
-(cd "$WORK/$h" && exec "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
-tp=$!
+# the process first: its node creates the domain'"'"'s node-counter segment owner-only (0600);
+# a tunnel first would leave iceoryx2'"'"'s world-writable one, which the process refuses
+# (docs/SUPERVISION.md section 9); the tunnel starts once the segment is there
 "$@" 2>"$log" &
 pp=$!
+for _ in $(seq 400); do
+  ls /dev/shm/iox2."$DOMAIN".*global_mgmt >/dev/null 2>&1 && break
+  kill -0 $pp 2>/dev/null || break
+  sleep 0.025
+done
+(cd "$WORK/$h" && exec "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
+tp=$!
 trap "kill -TERM $pp 2>/dev/null" INT TERM
 rc=0
 while :; do wait $pp && { rc=0; break; } || rc=$?; kill -0 $pp 2>/dev/null || break; done
@@ -278,7 +290,7 @@ if command -v ping >/dev/null 2>&1; then
   ip netns exec "$ns" ping -n -q -c 20 -i 0.05 127.0.0.1 2>&1 | tail -n 2 >>"$out/link.txt" || true
 fi
 
-export WORK="$work" OUT="$out" TUNNEL="$tunnel" TUNNEL_FLAGS="${tunnel_flags[*]}" REACTIVE="$reactive"
+export WORK="$work" OUT="$out" DOMAIN="$domain" TUNNEL="$tunnel" TUNNEL_FLAGS="${tunnel_flags[*]}" REACTIVE="$reactive"
 enter=(ip netns exec "$ns" unshare --mount --propagation private -- bash -c "$host_script" host)
 "${enter[@]}" A pendulum/state "$out/plant.log" "${plant_cmd[@]}" &
 a_pid=$!

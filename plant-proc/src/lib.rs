@@ -222,7 +222,8 @@ pub struct TraceRow {
 /// cycle (N·m, after the actuator clamp or the safe torque/state); `du` = u(k) − u(k−1) (N·m);
 /// `theta` (rad) and `theta_dot` (rad/s) the plant's state published at k; `qp_sweeps` the
 /// controller's Hildreth sweeps for this sample (a count; 0 for laws without a QP);
-/// `qp_limit_hit`, `miss` (the torque missed its deadline), `lost` (the controller was lost),
+/// `qp_limit_hit`, `miss` (the torque missed its deadline: one row per `deadline_misses`, never
+/// a row of the safe state), `lost` (the controller was lost),
 /// `saturated` (the torque was clamped) and `skipped` (a period skipped after a stall, its
 /// state never published: the torque held) are 0 or 1. The README, "Metrics", lists them too.
 pub const TRACE_HEADER: &str =
@@ -588,6 +589,9 @@ impl PlantLoop {
                         });
                     }
                 }
+                // `miss` in the trace is a missed deadline only (counted in deadline_misses);
+                // a cycle of the safe state (the controller lost) is a `lost` row instead
+                let missed = self.lost.is_none();
                 let u = if let Some((k_lost, u0)) = self.lost {
                     self.counters.safe_state_cycles += 1;
                     match self.cfg.on_loss {
@@ -608,7 +612,7 @@ impl PlantLoop {
                         SafeTorque::Zero => 0.0,
                     }
                 };
-                (u, self.last_r, u - self.last_u, 0, false, true, false)
+                (u, self.last_r, u - self.last_u, 0, false, missed, false)
             }
         };
         let row = TraceRow {

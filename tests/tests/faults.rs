@@ -217,6 +217,18 @@ fn a_controller_that_exits_cleanly_leaves_the_plant_lost_with_status_3() {
         pj["counters"]["deadline_misses"], 0,
         "lost cycles are not misses"
     );
+    // trace.csv says the same: 40 `lost` rows, none of them a `miss`
+    let (h, rows) = parse_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
+    let sum = |name: &str| {
+        let c = h.iter().position(|x| x == name).unwrap();
+        rows.iter().map(|r| r[c]).sum::<f64>()
+    };
+    assert_eq!(sum("lost"), 40.0);
+    assert_eq!(
+        sum("miss"),
+        0.0,
+        "a safe-state row is not a missed deadline"
+    );
 }
 
 #[test]

@@ -347,12 +347,14 @@ fn run_sh_endless(tag: &str) -> (std::process::Child, String, std::path::PathBuf
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("run.sh");
+    // run.sh's own cargo build may wait for another test's build lock: up to 3 minutes
     let t = std::time::Instant::now();
-    while t.elapsed() < std::time::Duration::from_secs(30)
-        && !std::fs::read_to_string(out.join("plant.log")).is_ok_and(|l| l.contains("cycle "))
-    {
+    let running =
+        || std::fs::read_to_string(out.join("plant.log")).is_ok_and(|l| l.contains("cycle "));
+    while t.elapsed() < std::time::Duration::from_secs(180) && !running() {
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
+    assert!(running(), "run.sh's loop did not start within 180 s");
     std::thread::sleep(std::time::Duration::from_secs(1));
     (child, domain, out)
 }
