@@ -158,17 +158,8 @@ impl RunCmd {
             .file("config.controller.toml", runtime::results::CONFIG_BYTES)
             .histograms(&["state_latency_ns", "compute_ns", "qp_sweeps"], run_s);
         if self.check {
-            if let Some(free) = runtime::results::free_bytes(&self.out)
-                && free < need.total()
-            {
-                return Err(UsageError(format!(
-                    "--out {}: the controller's results need up to {} KiB and the file system has {} KiB free: free some space or choose another --out",
-                    self.out.display(),
-                    need.total().div_ceil(1024),
-                    free / 1024
-                ))
-                .into());
-            }
+            // the same refusal as the reservation's, without creating the files
+            runtime::results::check_free(&self.out, "controller", &need)?;
             return Ok(());
         }
         // the results' disk space, reserved before shared memory is touched (runtime::results)

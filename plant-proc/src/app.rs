@@ -304,17 +304,7 @@ pub fn run(cli: Cli) -> Result<bool> {
     let need = results_need(&cfg, !cli.no_probe);
     if cli.check {
         // the same refusal as the reservation's, without creating the files
-        if let Some(free) = runtime::results::free_bytes(&cli.out)
-            && free < need.total()
-        {
-            return Err(UsageError(format!(
-                "--out {}: the plant's results need up to {} KiB and the file system has {} KiB free: free some space or choose another --out",
-                cli.out.display(),
-                need.total().div_ceil(1024),
-                free / 1024
-            ))
-            .into());
-        }
+        runtime::results::check_free(&cli.out, "plant", &need)?;
         return Ok(false);
     }
     // the results' disk space, reserved before shared memory is touched (runtime::results)

@@ -103,6 +103,20 @@ pub fn free_bytes(dir: &Path) -> Option<u64> {
     Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
 }
 
+/// The check of `--check`: refuses, with the same line as [`Results::reserve`] but without
+/// creating any file, a need the file system of `dir` cannot hold now.
+pub fn check_free(dir: &Path, process: &str, need: &Need) -> Result<(), UsageError> {
+    match free_bytes(dir) {
+        Some(free) if free < need.total() => Err(UsageError(format!(
+            "--out {}: the {process}'s results need up to {} KiB and the file system has {} KiB free: free some space or choose another --out",
+            dir.display(),
+            kib(need.total()),
+            free / 1024
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Bytes as KiB, rounded up, for messages.
 fn kib(b: u64) -> u64 {
     b.div_ceil(1024)

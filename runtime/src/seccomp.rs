@@ -54,7 +54,7 @@
 //! # What happens to anything else: SIGSYS, with one line
 //!
 //! A call outside the list is not executed: the filter returns `SECCOMP_RET_TRAP`, and the
-//! kernel sends SIGSYS to the loop thread. The handler ([`install`] sets it, process-wide,
+//! kernel sends SIGSYS to the loop thread. The handler ([`LoopFilter::install`] sets it, process-wide,
 //! `SA_RESETHAND`) writes one line to stderr with the call's number and name, e.g.
 //!
 //! ```text

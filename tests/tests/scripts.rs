@@ -153,31 +153,8 @@ impl DefaultSigint for Command {
 /// prints the report, exits 130, and the logs are complete.
 #[test]
 fn ctrl_c_to_the_process_group_of_run_sh_still_writes_the_merged_report() {
-    use std::os::unix::process::CommandExt;
-    // built first (run.sh also builds the recorder): a build inside run.sh would outlast the
-    // wait below for the loop to start, and the SIGINT would hit cargo
-    let _ = (binaries(), observer_binary());
-    let (domain, out) = scratch("runsh-ctrl-c");
-    let child = Command::new(workspace_root().join("scripts/run.sh"))
-        .args(["--cycles", "0", "--period-ms", "50", "--domain", &domain])
-        .args(["--out", out.to_str().unwrap()])
-        .process_group(0)
-        // as a terminal starts it: SIGINT not ignored (a test run from a background job
-        // inherits an ignored SIGINT, and bash cannot trap a signal ignored at its start)
-        .pre_exec_default_sigint()
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("run.sh");
+    let (child, domain, out) = run_sh_endless("runsh-ctrl-c");
     let pgid = child.id() as libc::pid_t;
-    // until the plant runs its loop (its progress lines go to plant.log)
-    let t = std::time::Instant::now();
-    while t.elapsed() < std::time::Duration::from_secs(30)
-        && !std::fs::read_to_string(out.join("plant.log")).is_ok_and(|l| l.contains("cycle "))
-    {
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
-    std::thread::sleep(std::time::Duration::from_secs(1));
     // SAFETY: kill(2) on the process group we created.
     unsafe { libc::kill(-pgid, libc::SIGINT) };
     let o = child.wait_with_output().expect("run.sh output");

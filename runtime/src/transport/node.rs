@@ -30,8 +30,8 @@
 //! mode 0666: any local user could overwrite it (its version word or its counter) and every
 //! later node creation of the domain fails (`UnableToGenerateUniqueNodeId`), which locks a
 //! running pair out of recovery (a replacement controller cannot start). So before any
-//! iceoryx2 node of a domain is built, inside the creation lock, [`create_node_with`] creates
-//! the segment itself ([`ensure_private_node_counter`]) through iceoryx2's own storage layer
+//! iceoryx2 node of a domain is built, inside the creation lock, `create_node_with` creates
+//! the segment itself (`ensure_private_node_counter`) through iceoryx2's own storage layer
 //! (`iceoryx2_cal::dynamic_storage::posix_shared_memory`, the storage iceoryx2's `ipc`
 //! service uses for it) with iceoryx2's prefix, suffix, path and name, the same payload layout
 //! (`#[repr(C)]`, one `AtomicU32`) and type name, `has_ownership(false)` (nobody unlinks it on
@@ -56,7 +56,7 @@
 //! /dev/shm whatever the prefix, and /dev/shm is open to every user. The file name is composed
 //! inside iceoryx2 from a private constant (`node`), the package version and
 //! `global.node.global_mgmt_suffix`, and the hash of the private payload type's name
-//! (`iceoryx2::node::global_management_segment::State`); [`node_counter_config`] composes
+//! (`iceoryx2::node::global_management_segment::State`); `node_counter_config` composes
 //! the same, and the unit test `the_node_counter_segment_is_owner_only` fails if iceoryx2's
 //! file is not ours (0600) after a node is created.
 
@@ -221,7 +221,7 @@ pub(super) fn check_no_open_file(domain: &str) -> Result<(), TransportError> {
 
 /// Removes this user's node-counter segment of `domain` if it is open to group or others and
 /// no node of the domain is alive, under the exclusive creation lock (for `clean`: a segment
-/// left by a build before the owner-only creation, which [`create_node_with`] refuses).
+/// left by a build before the owner-only creation, which `create_node_with` refuses).
 /// Returns whether it was removed.
 pub(super) fn remove_open_node_counter(domain: &str, config: &Config) -> bool {
     let path = node_counter_path(config);
@@ -301,7 +301,7 @@ impl CreationLock {
 
 /// Builds a node with `config`, named `name` if given, under the shared creation lock (see the
 /// [module docs](self)), after the domain's node-counter segment exists owner-only
-/// ([`ensure_private_node_counter`]; refused if it exists open to others or another user's),
+/// (`ensure_private_node_counter`; refused if it exists open to others or another user's),
 /// and refuses it if afterwards a file of this user with the domain's prefix is open to others
 /// ([`check_no_open_file`]). The node is built with `SignalHandlingMode::Disabled`: signal-hook owns SIGINT and
 /// SIGTERM ([`super::install_termination_handler`]), and iceoryx2's own handler
