@@ -537,7 +537,8 @@ fn after_a_stall_the_controller_answers_only_the_newest_state() {
     let p = plant(
         &domain,
         &out,
-        &["--cycles", "50", "--controller-loss-ms", "5000"],
+        // 20 cycles (2 s) to balance again after the stall: a loaded VM once left 1.75 s short
+        &["--cycles", "70", "--controller-loss-ms", "5000"],
     );
     sleep_s(2.0);
     signal(&c, libc::SIGSTOP);
@@ -570,7 +571,7 @@ fn after_a_stall_the_controller_answers_only_the_newest_state() {
     // the controller answered the newest states only: it skipped what it did not answer
     let answered = cj["counters"]["cycles"].as_u64().unwrap();
     assert!(
-        answered + skipped <= 50 + 1,
+        answered + skipped <= 70 + 1,
         "answered {answered}, skipped {skipped}"
     );
     assert_balanced(&out, "stall");
