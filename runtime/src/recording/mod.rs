@@ -30,17 +30,25 @@
 //! recorder does it every second), so a recorder killed with SIGKILL loses at most that much.
 //! A file whose recorder was killed has no summary section; [`read`] then reads every
 //! complete chunk and says the file was cut.
+//!
+//! # Damaged files
+//!
+//! [`read`] checks every chunk's CRC, the data section's and the summary section's before it
+//! decodes a message, and refuses a damaged file with a [`Damaged`] error naming the record
+//! ([`read_with`] and [`ReadOptions`] turn the checks off; see the `read` module's docs).
 
 mod counters;
 mod msgs;
 mod pair;
 mod read;
+mod verify;
 mod write;
 
 pub use counters::RecorderCounters;
 pub use msgs::{STATE_SCHEMA, StateMsg, TIMING_SCHEMA, TORQUE_SCHEMA, TimingMsg, TorqueMsg};
 pub use pair::Pairer;
-pub use read::{Recording, read};
+pub use read::{ReadOptions, Recording, read, read_with};
+pub use verify::{Checked, Damaged, Problem};
 pub use write::{BYTES_PER_CYCLE, Options, Writer, reserve_for_cycles};
 
 /// Topic of the state samples.

@@ -1,4 +1,36 @@
-//! [`read`]: a recording back into typed messages.
+//! [`read`]: a recording back into typed messages, its CRCs checked first.
+//!
+//! # Damaged files
+//!
+//! The writer (mcap's defaults) saves three kinds of CRC32, and [`read`] checks all three
+//! before it decodes a message ([`ReadOptions::verify`], on unless turned off):
+//!
+//! - every complete chunk's `uncompressed_crc`: the CRC of the chunk's records (for a
+//!   compressed chunk, of its records once decompressed);
+//! - the data end record's `data_section_crc`: the CRC of every byte from the start of the file
+//!   up to that record (header, schemas, channels, chunks, message indexes, metadata);
+//! - the footer's `summary_crc`: the CRC of every byte after the data end record up to the
+//!   footer's own CRC field (the indexes and statistics).
+//!
+//! A CRC of 0 means "not computed" and is skipped. A mismatch is a [`Damaged`] error, one line
+//! naming the file, the record and both CRCs:
+//!
+//! ```text
+//! runs/x/run.mcap: chunk 3 at byte 81234 is damaged: saved CRC 0x5e0c41a2, computed 0x1b2f0c9d
+//! ```
+//!
+//! (chunks counted from 1 in file order, at the byte offset of the chunk record), or `the
+//! data section (bytes 0 to B)`, or `the summary section (bytes A to B)`. A file whose
+//! records do not lead to its footer although it ends with MCAP's end magic (a damaged record
+//! length) is damaged too.
+//!
+//! A file **cut short** (a killed recorder: it ends before its data end record) is not
+//! damaged: every complete chunk in it is checked, the messages up to the last complete
+//! chunk are read, and [`Recording::cut`] says where it ends. A file cut inside its summary
+//! section (after the data end record, whose CRC then covers every message) reads as whole.
+//!
+//! [`ReadOptions { verify: false }`](ReadOptions) reads without the checks, as before they
+//! existed: any read error is then taken for the end of a cut file.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -7,6 +39,7 @@ use anyhow::{Context, Result, bail};
 
 use super::counters::RecorderCounters;
 use super::msgs::{StateMsg, TimingMsg, TorqueMsg};
+use super::verify::{self, Checked, Damaged};
 use super::{RECORDER_METADATA, STATE_TOPIC, TIMING_TOPIC, TORQUE_TOPIC};
 
 /// A recording, read whole.
@@ -23,6 +56,23 @@ pub struct Recording {
     /// `Some(reason)` when the file ends before its end (a killed recorder): everything up to
     /// the last complete chunk is in the vectors above.
     pub cut: Option<String>,
+    /// What the CRC checks covered; `None` when the file was read without them
+    /// ([`ReadOptions::verify`] off).
+    pub checked: Option<Checked>,
+}
+
+/// How [`read_with`] reads.
+#[derive(Debug, Clone, Copy)]
+pub struct ReadOptions {
+    /// Check the chunk, data section and summary section CRCs first and refuse a damaged file
+    /// with a [`Damaged`] error (see [Damaged files](super#damaged-files)). Default: on.
+    pub verify: bool,
+}
+
+impl Default for ReadOptions {
+    fn default() -> Self {
+        Self { verify: true }
+    }
 }
 
 impl Recording {
@@ -48,12 +98,55 @@ fn decode<T: serde::de::DeserializeOwned>(
     })
 }
 
-/// Reads `path`: every message of the three topics (others are an error: not a recording of
-/// this project) and the metadata records. A file cut short (no summary, no end magic) is read
-/// up to its last complete record and marked [`Recording::cut`].
+/// Reads `path` with its CRCs checked ([`read_with`] with the default [`ReadOptions`]).
 pub fn read(path: &Path) -> Result<Recording> {
+    read_with(path, ReadOptions::default())
+}
+
+/// Reads `path`: every message of the three topics (others are an error: not a recording of
+/// this project) and the metadata records. With [`ReadOptions::verify`] a damaged file is a
+/// [`Damaged`] error (downcast the [`anyhow::Error`] to tell it from others). A file cut short
+/// (no data end record, no summary, no end magic) is read up to its last complete record and
+/// marked [`Recording::cut`].
+pub fn read_with(path: &Path, opts: ReadOptions) -> Result<Recording> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let mut rec = Recording::default();
+    if bytes.len() < mcap::MAGIC.len() && mcap::MAGIC.starts_with(&bytes) {
+        // created and cut before its first record: nothing to check, nothing to read
+        rec.cut = Some(format!(
+            "the file ends inside its magic ({} bytes)",
+            bytes.len()
+        ));
+        return Ok(rec);
+    }
+    if !bytes.starts_with(mcap::MAGIC) {
+        bail!(
+            "{}: not an MCAP file: it does not start with MCAP's magic",
+            path.display()
+        );
+    }
+    let walk = if opts.verify {
+        let w = verify::check(&bytes).map_err(|(record, problem)| Damaged {
+            path: path.to_path_buf(),
+            record,
+            problem,
+        })?;
+        rec.checked = Some(w.checked);
+        rec.cut.clone_from(&w.cut);
+        Some(w)
+    } else {
+        None
+    };
+    // a read error where the checks found the data section whole is not a cut
+    let whole = walk.as_ref().is_some_and(|w| w.cut.is_none());
+    let stream_error = |rec: &mut Recording, e: mcap::McapError| -> Result<()> {
+        if whole {
+            bail!("{}: {e}", path.display());
+        }
+        rec.cut
+            .get_or_insert_with(|| format!("the file ends inside a record ({e})"));
+        Ok(())
+    };
     let opts = enumset::enum_set!(mcap::read::Options::IgnoreEndMagic);
     let stream = mcap::MessageStream::new_with_options(&bytes, opts)
         .map_err(|e| anyhow::anyhow!("{}: not an MCAP file: {e}", path.display()))?;
@@ -61,7 +154,7 @@ pub fn read(path: &Path) -> Result<Recording> {
         let m = match m {
             Ok(m) => m,
             Err(e) => {
-                rec.cut = Some(format!("the file ends inside a record ({e})"));
+                stream_error(&mut rec, e)?;
                 break;
             }
         };
@@ -85,8 +178,7 @@ pub fn read(path: &Path) -> Result<Recording> {
             }
             Ok(_) => {}
             Err(e) => {
-                rec.cut
-                    .get_or_insert_with(|| format!("the file ends inside a record ({e})"));
+                stream_error(&mut rec, e)?;
                 break;
             }
         }
