@@ -176,6 +176,8 @@ pub fn read_with(path: &Path, opts: ReadOptions) -> Result<Recording> {
             Ok(mcap::records::Record::Metadata(m)) => {
                 rec.metadata.insert(m.name, m.metadata);
             }
+            // metadata records are in the data section; the summary may be cut (checked above)
+            Ok(mcap::records::Record::DataEnd(_)) => break,
             Ok(_) => {}
             Err(e) => {
                 stream_error(&mut rec, e)?;

@@ -492,6 +492,21 @@ mod tests {
         bytes[(a1 + e1) / 2] ^= 0x01;
         std::fs::write(&path, &bytes).unwrap();
         assert_eq!(damaged(&path).record, format!("chunk 2 at byte {a1}"));
+        // cut inside the summary section: the data section is whole (its CRC checked)
+        let (_, de, _) = records(&whole)
+            .into_iter()
+            .find(|r| r.0 == op::DATA_END)
+            .unwrap();
+        std::fs::write(&path, &whole[..de + 40]).unwrap();
+        let r = read(&path).unwrap();
+        assert!(r.cut.is_none(), "{:?}", r.cut);
+        assert_eq!(r.states.len(), CYCLES as usize);
+        let c = r.checked.unwrap();
+        assert!(c.data_section && !c.summary_section, "{c:?}");
+        assert!(
+            r.counters().is_some(),
+            "the recorder's metadata is in the data section"
+        );
         // nothing but part of the magic: cut, empty
         std::fs::write(&path, &whole[..3]).unwrap();
         let r = read(&path).unwrap();
