@@ -12,7 +12,10 @@
 //!   commanded (`u` on `/pendulum/torque`, before the plant's limit) and the reference it
 //!   tracked (`r`). Every cycle is comparable; states the controller skipped as stale are not
 //!   stepped (it never stepped on them either). A recording that lost samples, or whose file
-//!   was cut (a killed recorder), is refused: the replay would not follow the run.
+//!   was cut (a killed recorder), is refused: the replay would not follow the run. Its CRCs
+//!   (every chunk's, the data section's and the summary section's) are checked first: a
+//!   damaged file is refused with one line naming the record and exit status 2, unless
+//!   `--no-verify` (which says so on stderr).
 //! - `trace.csv` (older runs, or `--no-record` ones): per cycle k, r, y, θ, θ̇ and the torque u
 //!   the plant *applied*. Replaying the recorded law reproduces its torques bit for bit where
 //!   the plant applied the controller's torque unchanged: not on cycles whose torque was
@@ -50,6 +53,10 @@ pub struct ReplayCmd {
     /// `auto` (run.mcap if the run has one, else trace.csv).
     #[arg(long, value_enum, default_value_t = Source::Auto)]
     from: Source,
+    /// Read run.mcap without checking its CRCs (every chunk's, the data section's, the
+    /// summary section's): a damaged file is otherwise refused with exit status 2.
+    #[arg(long)]
+    no_verify: bool,
 }
 
 /// The recorded file a replay reads.
@@ -103,9 +110,20 @@ fn read_trace(path: &std::path::Path) -> Result<Vec<Row>> {
         .collect())
 }
 
-/// The answered cycles of a recording: each torque with the state it answers.
-fn read_mcap(path: &std::path::Path) -> Result<Vec<Row>> {
-    let rec = runtime::recording::read(path)?;
+/// The answered cycles of a recording: each torque with the state it answers. A damaged
+/// file (a CRC that does not match) is a [`UsageError`] unless `verify` is off.
+fn read_mcap(path: &std::path::Path, verify: bool) -> Result<Vec<Row>> {
+    if !verify {
+        eprintln!(
+            "controller-proc replay: --no-verify: {} is read without checking its CRCs",
+            path.display()
+        );
+    }
+    let rec = runtime::recording::read_with(path, runtime::recording::ReadOptions { verify })
+        .map_err(|e| match e.downcast::<runtime::recording::Damaged>() {
+            Ok(d) => UsageError(format!("{d} (--no-verify replays it unchecked)")).into(),
+            Err(e) => e,
+        })?;
     if let Some(why) = &rec.cut {
         bail!(
             "{}: {why}; a replay needs the whole recording (--from trace reads trace.csv)",
@@ -200,7 +218,10 @@ impl ReplayCmd {
             Source::Auto => mcap.exists(),
         };
         let (rows, source) = if use_mcap {
-            (read_mcap(&mcap)?, runtime::recording::FILE_NAME)
+            (
+                read_mcap(&mcap, !self.no_verify)?,
+                runtime::recording::FILE_NAME,
+            )
         } else {
             (read_trace(&self.run.join("trace.csv"))?, "trace.csv")
         };

@@ -207,6 +207,88 @@ fn a_killed_recorder_never_disturbs_the_loop_and_leaves_a_readable_file() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// The top-level records of an MCAP file: (opcode, offset of the opcode, offset past the end).
+fn mcap_records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
+    let mut out = Vec::new();
+    let mut pos = 8; // the magic
+    while pos + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        out.push((bytes[pos], pos, pos + 9 + len));
+        pos += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn a_flipped_digit_in_a_chunk_is_refused_by_replay_with_one_line_and_exit_2() {
+    let (domain, out) = scratch("rec-crc");
+    // several chunks: one closed every 200 ms
+    let rec = start_recorder(&domain, &out, &["--flush-ms", "200"]);
+    let (p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "60", "--period-ms", "20"],
+        &["--theta0", "0.1"],
+        &["--law", "cgpc"],
+    );
+    let (po, co) = wait_pair(p, c);
+    assert!(
+        po.status.success() && co.status.success(),
+        "{}",
+        logs(&po, &co)
+    );
+    let ro = terminate(rec);
+    assert!(
+        ro.status.success(),
+        "recorder: {}",
+        String::from_utf8_lossy(&ro.stderr)
+    );
+    let file = out.join("run.mcap");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let chunks: Vec<_> = mcap_records(&bytes)
+        .into_iter()
+        .filter(|r| r.0 == 0x06)
+        .collect();
+    assert!(chunks.len() >= 2, "{} chunks", chunks.len());
+    // one digit of a state's `"y":` value in the second chunk
+    let (_, at, end) = chunks[1];
+    let key = b"\"y\":";
+    let i = at
+        + bytes[at..end]
+            .windows(key.len())
+            .position(|w| w == key)
+            .expect("a state in chunk 2")
+        + key.len();
+    let d = (i..end)
+        .find(|&j| bytes[j].is_ascii_digit() && bytes[j] != b'0')
+        .unwrap();
+    bytes[d] = if bytes[d] == b'9' { b'8' } else { bytes[d] + 1 };
+    std::fs::write(&file, &bytes).unwrap();
+
+    let dir = out.to_str().unwrap();
+    let o = controller(&["replay", "--run", dir]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(
+        err.contains(&format!(
+            "{}: chunk 2 at byte {at} is damaged: saved CRC 0x",
+            file.display()
+        )) && err.contains(", computed 0x")
+            && err.contains("--no-verify"),
+        "{err}"
+    );
+    // told not to check, it replays (the flipped measurement and all), and says so
+    let o = controller(&["replay", "--run", dir, "--no-verify"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("--no-verify") && err.contains("without checking its CRCs"),
+        "{err}"
+    );
+    assert!(err.contains("run.mcap replayed with cgpc"), "{err}");
+}
+
 #[test]
 fn bad_recorder_flags_get_one_line_and_exit_2_before_any_shared_memory() {
     let bin = integration_tests::observer_binary();
