@@ -4,6 +4,8 @@
 #   scripts/run.sh [--law L] [--model M] [--scenario S] [--plant P] [--cycles N]
 #                  [--period-ms P] [--wake W] [--out DIR] [other flags passed through]
 #
+# --plant-cpu N / --controller-cpu N move the two processes (defaults 0 and 1); --cpu is refused
+# (it would say nothing about which process).
 # Defaults: --law ppid --model inverted --scenario step --plant nonlinear --period-ms 100
 # --cycles <10 s of periods, at least 10: 100 at 100 ms> --wake hybrid --out runs/<UTC time>.
 # Without --law, ppid is used where its design is stable; at periods where the predictive PID
@@ -40,7 +42,7 @@ law="" model=inverted scenario=step plant=nonlinear cycles="" period=100 wake=hy
 # the domain gets a random part: its file names in /dev/shm cannot be guessed in advance
 out="" domain="pendulum-$$-$(od -An -N4 -tx4 /dev/urandom | tr -d ' \n')" priority=80
 plant_args=() ctrl_args=()
-cyclictest=0 ct_loops="" record=1
+cyclictest=0 ct_loops="" record=1 plant_cpu_arg="" ctrl_cpu_arg=""
 # the other flags go to plant-proc, controller-proc or both (route_flag)
 source "$here/scripts/flags.sh"
 
@@ -61,6 +63,9 @@ while [ $# -gt 0 ]; do
     --out) need "$@"; out=$2; shift 2 ;;
     --domain) need "$@"; domain=$2; shift 2 ;;
     --priority) need "$@"; priority=$2; shift 2 ;;
+    --plant-cpu) need "$@"; plant_cpu_arg=$2; shift 2 ;;
+    --controller-cpu) need "$@"; ctrl_cpu_arg=$2; shift 2 ;;
+    --cpu|--cpu=*) echo "run.sh: error: $1: run.sh pins both processes itself (the plant to CPU 0, the controller to CPU 1); give --plant-cpu N and --controller-cpu N" >&2; exit 2 ;;
     --cyclictest) cyclictest=1; shift ;;
     --no-record) record=0; shift ;;
     --cyclictest-loops) need "$@"; ct_loops=$2; cyclictest=1; shift 2 ;;
@@ -101,8 +106,14 @@ fi
 
 ncpu=$(nproc)
 plant_cpu=0; ctrl_cpu=1
-if [ "$ncpu" -lt 2 ]; then
+if [ "$ncpu" -lt 2 ] && [ -z "$ctrl_cpu_arg" ]; then
   echo "run.sh: warning: only $ncpu CPU: both processes share CPU 0" >&2; ctrl_cpu=0
+fi
+# each process checks its own CPU (--check below names a CPU that does not exist)
+[ -z "$plant_cpu_arg" ] || plant_cpu=$plant_cpu_arg
+[ -z "$ctrl_cpu_arg" ] || ctrl_cpu=$ctrl_cpu_arg
+if [ "$plant_cpu" = "$ctrl_cpu" ] && [ "$ncpu" -ge 2 ]; then
+  echo "run.sh: warning: the plant and the controller are both pinned to CPU $plant_cpu" >&2
 fi
 if [ "$wake" = spin ] && [ "$priority" != 0 ]; then
   echo "run.sh: warning: --wake spin holds CPU $ctrl_cpu at SCHED_FIFO $priority; the kernel's RT throttling stalls it for tens of ms now and then (README, 'Results')" >&2

@@ -137,8 +137,9 @@ pub struct RtFlags {
     #[arg(long)]
     pub cpu: Option<usize>,
     /// Run the real-time loop under SCHED_FIFO at this priority (1–99). Needs root or
-    /// CAP_SYS_NICE; without it the process warns and continues under SCHED_OTHER.
-    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    /// CAP_SYS_NICE; without it the process warns and continues under SCHED_OTHER. 0: do not
+    /// ask for SCHED_FIFO at all (SCHED_OTHER, no warning), as `scripts/run.sh --priority 0`.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=99))]
     pub priority: Option<u8>,
     /// Do not lock memory (mlockall is attempted by default).
     #[arg(long)]
@@ -185,7 +186,8 @@ impl RtFlags {
     pub fn request(&self) -> crate::rt::RtRequest {
         crate::rt::RtRequest {
             cpu: self.cpu,
-            priority: self.priority,
+            // 0 means "no SCHED_FIFO", the same as not giving the flag
+            priority: self.priority.filter(|p| *p > 0),
             mlock: !self.no_mlock,
             cpu_dma_latency_us: self.cpu_dma_latency_us.0,
         }

@@ -106,6 +106,8 @@ fn run_sh_refuses_bad_input_with_one_line_and_status_2() {
         (vec!["--period-ms", "-5"], "-5"),
         (vec!["--cycles"], "--cycles needs a value"),
         (vec!["stray"], "stray"),
+        // --cpu would not say which process: refused, not handed to one of them
+        (vec!["--cpu", "0"], "--plant-cpu N and --controller-cpu N"),
     ] {
         let mut full = vec!["--out", o, "--domain", &domain];
         full.extend(&args);
@@ -405,5 +407,61 @@ fn sigkill_to_run_sh_stops_its_children_with_their_results() {
     assert_eq!(r["interrupted"], true);
     let left = runtime::transport::leftover_files(&domain);
     assert!(left.is_empty(), "iceoryx2 files left: {left:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The CPUs are run.sh's to choose per process, and --priority 0 means SCHED_OTHER in run.sh
+/// and in both binaries alike (the binaries accept 0).
+#[test]
+fn run_sh_places_each_process_on_its_cpu_and_priority_0_is_sched_other_everywhere() {
+    let (domain, out) = scratch("runsh-cpus");
+    let o = run_sh(&[
+        "--cycles",
+        "10",
+        "--period-ms",
+        "20",
+        "--no-record",
+        "--priority",
+        "0",
+        "--plant-cpu",
+        "1",
+        "--controller-cpu",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+        "--domain",
+        &domain,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(
+        r["rt"]["plant"]["cpu"],
+        serde_json::json!([1]),
+        "{}",
+        r["rt"]
+    );
+    assert_eq!(
+        r["rt"]["controller"]["cpu"],
+        serde_json::json!([0]),
+        "{}",
+        r["rt"]
+    );
+    for p in ["plant", "controller"] {
+        assert_eq!(r["rt"][p]["policy"], "SCHED_OTHER", "{}", r["rt"]);
+    }
+    assert!(
+        !err.contains("SCHED_FIFO"),
+        "no warning about a priority not asked for: {err}"
+    );
+    let (pb, cb) = binaries();
+    for (bin, sub) in [(pb, &[][..]), (cb, &["run"][..])] {
+        let c = Command::new(bin)
+            .args(sub)
+            .args(["--priority", "0", "--check", "--out", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(c.status.success(), "{bin:?} refuses --priority 0: {c:?}");
+    }
     let _ = std::fs::remove_dir_all(&out);
 }
