@@ -162,6 +162,10 @@ pub struct ControllerConfig {
     pub fault_nonfinite_at: Option<u64>,
 }
 
+/// Names of the controller's histograms (their `.hgrm`/`.hlog` files): state latency, compute
+/// time, QP sweeps per sample.
+pub const HIST_NAMES: [&str; 3] = ["state_latency_ns", "compute_ns", "qp_sweeps"];
+
 /// The environment variable that sets [`ControllerConfig::fault_nonfinite_at`] (a state
 /// sequence number), read once before the loop.
 pub const FAULT_NONFINITE_TORQUE_ENV: &str = "PENDULUM_RT_FAULT_NONFINITE_TORQUE_AT";
@@ -267,9 +271,9 @@ impl ControllerLoop {
         let cap = cfg.capacity;
         let p = cfg.period_ns;
         let hists = ControllerHists {
-            state_latency: Hist::for_run("state_latency_ns", cap, p)?,
-            compute: Hist::for_run("compute_ns", cap, p)?,
-            qp_sweeps: Hist::for_run("qp_sweeps", cap, p)?,
+            state_latency: Hist::for_run(HIST_NAMES[0], cap, p)?,
+            compute: Hist::for_run(HIST_NAMES[1], cap, p)?,
+            qp_sweeps: Hist::for_run(HIST_NAMES[2], cap, p)?,
         };
         let ts = cfg.period_ns as f64 / 1e9;
         ports.prepare_publish()?;

@@ -156,7 +156,7 @@ impl RunCmd {
                 runtime::results::JSON_BYTES + 4 * design_bytes,
             )
             .file("config.controller.toml", runtime::results::CONFIG_BYTES)
-            .histograms(&["state_latency_ns", "compute_ns", "qp_sweeps"], run_s);
+            .histograms(&controller_proc::HIST_NAMES, run_s);
         if self.check {
             // the same refusal as the reservation's, without creating the files
             runtime::results::check_free(&self.out, "controller", &need)?;

@@ -491,14 +491,9 @@ pub fn run(cli: Cli) -> Result<bool> {
 fn results_need(cfg: &PlantConfig, probe: bool) -> Need {
     use runtime::results::{CONFIG_BYTES, JSON_BYTES};
     let run_s = cfg.capacity as f64 * cfg.period_ns as f64 / 1e9;
-    let mut hists = vec![
-        "wake_lateness_ns",
-        "period_jitter_ns",
-        "torque_latency_ns",
-        "round_trip_ns",
-    ];
+    let mut hists = plant_proc::HIST_NAMES.to_vec();
     if probe {
-        hists.push("probe_wake_lateness_ns");
+        hists.push(plant_proc::probe::HIST_NAME);
     }
     let columns = plant_proc::TRACE_HEADER.split(',').count() as u64;
     Need::new()

@@ -217,6 +217,15 @@ pub struct TraceRow {
     pub skipped: bool,
 }
 
+/// Names of the plant loop's histograms (their `.hgrm`/`.hlog` files): wake lateness, period
+/// jitter, torque latency, round trip. The probe's is [`probe::HIST_NAME`].
+pub const HIST_NAMES: [&str; 4] = [
+    "wake_lateness_ns",
+    "period_jitter_ns",
+    "torque_latency_ns",
+    "round_trip_ns",
+];
+
 /// Header of `trace.csv`: one row per cycle k of the plant's loop. `k` the cycle; `t` = k·Ts
 /// (s); `r` the reference and `y` the measured output (rad); `u` the torque applied over the
 /// cycle (N·m, after the actuator clamp or the safe torque/state); `du` = u(k) − u(k−1) (N·m);
@@ -350,11 +359,12 @@ impl PlantLoop {
         trace.resize(cap, TraceRow::default());
         trace.clear();
         let p = cfg.period_ns;
+        let [wake, jitter, torque, round_trip] = HIST_NAMES;
         let hists = PlantHists {
-            wake_lateness: Hist::for_run("wake_lateness_ns", cap, p)?,
-            period_jitter: Hist::for_run("period_jitter_ns", cap, p)?,
-            torque_latency: Hist::for_run("torque_latency_ns", cap, p)?,
-            round_trip: Hist::for_run("round_trip_ns", cap, p)?,
+            wake_lateness: Hist::for_run(wake, cap, p)?,
+            period_jitter: Hist::for_run(jitter, cap, p)?,
+            torque_latency: Hist::for_run(torque, cap, p)?,
+            round_trip: Hist::for_run(round_trip, cap, p)?,
         };
         let plant = Plant::new(cfg.plant, cfg.kind, cfg.x0);
         Ok(Self {

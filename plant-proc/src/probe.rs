@@ -15,6 +15,9 @@ use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
 use runtime::hist::Hist;
 use runtime::rt::{RtGranted, RtRequest};
 
+/// Name of the probe's histogram (its `.hgrm`/`.hlog` files).
+pub const HIST_NAME: &str = "probe_wake_lateness_ns";
+
 /// A running probe.
 #[derive(Debug)]
 pub struct Probe {
@@ -32,7 +35,7 @@ impl Probe {
         cycles: u64,
         capacity: usize,
     ) -> Result<Self> {
-        let mut hist = Hist::for_run("probe_wake_lateness_ns", capacity, period_ns)?;
+        let mut hist = Hist::for_run(HIST_NAME, capacity, period_ns)?;
         let stop = Arc::new(AtomicBool::new(false));
         let flag = Arc::clone(&stop);
         let handle = std::thread::Builder::new()

@@ -176,6 +176,8 @@ pub struct Results {
     dir: PathBuf,
     process: &'static str,
     reserved: Vec<(String, u64)>,
+    /// Reserved names written (or attempted) so far.
+    written: Vec<String>,
     failures: Vec<String>,
 }
 
@@ -223,6 +225,7 @@ impl Results {
             dir: dir.to_path_buf(),
             process,
             reserved: need.files.clone(),
+            written: Vec::new(),
             failures: Vec::new(),
         })
     }
@@ -237,6 +240,7 @@ impl Results {
     /// the system's error) and `false` returned; the caller goes on with the next file.
     pub fn write(&mut self, name: &str, bytes: &[u8]) -> bool {
         let path = self.dir.join(name);
+        self.written.push(name.to_string());
         let reserved = self
             .reserved
             .iter()
@@ -287,8 +291,8 @@ impl Results {
         &self.failures
     }
 
-    /// Removes the reservations of files never written (a run that ended before its results),
-    /// then returns the failures as one error: every failed file in one line.
+    /// Returns the failures as one error: every failed file in one line. (Dropping a
+    /// [`Results`], here or on an early return, removes the reserved files never written.)
     pub fn finish(self) -> anyhow::Result<()> {
         if self.failures.is_empty() {
             return Ok(());
@@ -299,6 +303,19 @@ impl Results {
             self.process,
             self.failures.join("; ")
         )
+    }
+}
+
+impl Drop for Results {
+    /// A process that ends without writing some of its results (an error before its loop)
+    /// leaves none of their empty reservations behind. (A process killed outright cannot: its
+    /// reserved files stay empty, size 0.)
+    fn drop(&mut self) {
+        for (name, _) in &self.reserved {
+            if !self.written.contains(name) {
+                let _ = std::fs::remove_file(self.dir.join(name));
+            }
+        }
     }
 }
 
@@ -325,6 +342,8 @@ mod tests {
         assert_eq!(std::fs::read(d.join("a.json")).unwrap(), b"{}\n");
         assert_eq!(std::fs::read(d.join("other.txt")).unwrap(), b"x");
         r.finish().unwrap();
+        // t.csv was reserved but never written: its empty reservation is gone
+        assert!(!d.join("t.csv").exists());
         let _ = std::fs::remove_dir_all(&d);
     }
 

@@ -30,14 +30,16 @@ fn assert_loop_undisturbed(out: &std::path::Path, cycles: u64, what: &str) {
     }
 }
 
-#[test]
-fn run_mcap_holds_every_cycle_as_the_trace_and_replays_bit_for_bit() {
-    let (domain, out) = scratch("rec-all");
-    let rec = start_recorder(&domain, &out, &[]);
+/// A recorded `cgpc` run of `cycles` cycles at 20 ms from θ(0) = 0.1 (recorder flags
+/// `rec_args`), both processes and the recorder ended with status 0: its run directory.
+fn recorded_cgpc_run(tag: &str, cycles: u64, rec_args: &[&str]) -> std::path::PathBuf {
+    let (domain, out) = scratch(tag);
+    let rec = start_recorder(&domain, &out, rec_args);
+    let cycles = cycles.to_string();
     let (p, c) = spawn_pair(
         &domain,
         &out,
-        &["--cycles", "100", "--period-ms", "20"],
+        &["--cycles", &cycles, "--period-ms", "20"],
         &["--theta0", "0.1"],
         &["--law", "cgpc"],
     );
@@ -50,6 +52,12 @@ fn run_mcap_holds_every_cycle_as_the_trace_and_replays_bit_for_bit() {
     let ro = terminate(rec);
     let err = String::from_utf8_lossy(&ro.stderr);
     assert!(ro.status.success(), "recorder: {err}");
+    out
+}
+
+#[test]
+fn run_mcap_holds_every_cycle_as_the_trace_and_replays_bit_for_bit() {
+    let out = recorded_cgpc_run("rec-all", 100, &[]);
     assert_loop_undisturbed(&out, 100, "with the recorder");
 
     let r = runtime::recording::read(&out.join("run.mcap")).expect("run.mcap reads");
@@ -221,28 +229,8 @@ fn mcap_records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
 
 #[test]
 fn a_flipped_digit_in_a_chunk_is_refused_by_replay_with_one_line_and_exit_2() {
-    let (domain, out) = scratch("rec-crc");
     // several chunks: one closed every 200 ms
-    let rec = start_recorder(&domain, &out, &["--flush-ms", "200"]);
-    let (p, c) = spawn_pair(
-        &domain,
-        &out,
-        &["--cycles", "60", "--period-ms", "20"],
-        &["--theta0", "0.1"],
-        &["--law", "cgpc"],
-    );
-    let (po, co) = wait_pair(p, c);
-    assert!(
-        po.status.success() && co.status.success(),
-        "{}",
-        logs(&po, &co)
-    );
-    let ro = terminate(rec);
-    assert!(
-        ro.status.success(),
-        "recorder: {}",
-        String::from_utf8_lossy(&ro.stderr)
-    );
+    let out = recorded_cgpc_run("rec-crc", 60, &["--flush-ms", "200"]);
     let file = out.join("run.mcap");
     let mut bytes = std::fs::read(&file).unwrap();
     let chunks: Vec<_> = mcap_records(&bytes)
