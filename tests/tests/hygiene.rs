@@ -230,15 +230,20 @@ fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
 /// for writing, truncate it, overwrite it, unlink it, and replace it (rename a file of its own
 /// over it, only over a file that exists and is not its own: a rename onto a name the pair
 /// just removed creates a file of the attacker's, which is no breach); for a directory, to
-/// create a file in it and to remove it. Files the attacker owns are skipped. Prints every
-/// success (`GOT <op> <path>`) and at the end `attempts N successes M`.
+/// create a file in it and to remove it. Files the attacker owns are skipped. No operation may
+/// create the name it attacks (`dd conv=nocreat`, `truncate -c`, `rm` without `-f`): the pair
+/// removes a dead node's files at a takeover, and a write that re-created such a name made a
+/// file of the attacker's and was once counted as a breach (`ow`, `truncate`, `wr`, `rm -f`
+/// on a vanished `.connection`). The rename is checked just before it runs; its window (the
+/// pair removing the name between the check and the `rename(2)`) is microseconds. Prints
+/// every success (`GOT <op> <path>`) and at the end `attempts N successes M`.
 const ATTACK: &str = r#"
 a=0; s=0
 try() { a=$((a+1)); if "$@" 2>/dev/null; then s=$((s+1)); echo "GOT $*"; fi; }
-wr() { true > "$1"; }
-rw() { true 3<>"$1"; }
-ow() { dd if=/dev/urandom of="$1" bs=16 count=1 conv=notrunc status=none; }
-rp() { [ -e "$1" ] && [ ! -O "$1" ] || return 1; t="/dev/shm/.attack.$$"; echo x > "$t" && mv -f -T "$t" "$1"; r=$?; rm -f "$t"; return $r; }
+wr() { dd if=/dev/null of="$1" conv=nocreat status=none; }
+rw() { dd if=/dev/null of="$1" conv=notrunc,nocreat status=none; }
+ow() { dd if=/dev/urandom of="$1" bs=16 count=1 conv=notrunc,nocreat status=none; }
+rp() { t="/dev/shm/.attack.$$"; echo x > "$t" || return 1; [ -e "$1" ] && [ ! -O "$1" ] && mv -f -T "$t" "$1"; r=$?; rm -f "$t"; return $r; }
 mk() { true > "$1/attack.$$"; }
 while [ ! -e "$STOP" ]; do
   for f in /dev/shm/iox2."$DOMAIN".* $(cat "$LIST" 2>/dev/null); do
@@ -249,7 +254,7 @@ while [ ! -e "$STOP" ]; do
     if [ -d "$f" ]; then
       try mk "$f"; try rmdir "$f"
     else
-      try rw "$f"; try ow "$f"; try truncate -s 0 "$f"; try wr "$f"; try rm -f "$f"; try rp "$f"
+      try rw "$f"; try ow "$f"; try truncate -c -s 0 "$f"; try wr "$f"; try rm "$f"; try rp "$f"
     fi
   done
   sleep 0.05
