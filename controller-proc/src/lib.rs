@@ -51,6 +51,8 @@
 //! configuration error: the controller sends the plant a refusal ([`FLAG_REFUSAL`]) saying
 //! why, and the loop stops with [`ControllerError::Mismatch`].
 
+pub mod cli;
+
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;

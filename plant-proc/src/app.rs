@@ -6,13 +6,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use crate::probe::Probe;
+use crate::{
+    LossCause, OnLoss, PlantConfig, PlantLoop, Progress, SafeTorque, event_kind, trace_csv,
+};
 use anyhow::{Context, Result};
 use clap::Parser;
 use common::Metrics;
-use plant_proc::probe::Probe;
-use plant_proc::{
-    LossCause, OnLoss, PlantConfig, PlantLoop, Progress, SafeTorque, event_kind, trace_csv,
-};
 use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError, bounded};
 use runtime::events::EventRing;
 use runtime::report::{
@@ -175,7 +175,7 @@ fn config(cli: &Cli) -> Result<PlantConfig, UsageError> {
         cli.capacity.max(1) as u64
     };
     // the trace, the four loop histograms and the probe's
-    let row = std::mem::size_of::<plant_proc::TraceRow>() as u64;
+    let row = std::mem::size_of::<crate::TraceRow>() as u64;
     runtime::cli::check_run_memory(
         runtime::cli::run_memory_bytes(capacity, row, 5, period_ns),
         cli.cycles,
@@ -486,21 +486,18 @@ pub fn run(cli: Cli) -> Result<bool> {
 }
 
 /// Upper bounds of every file the plant writes (see [`runtime::results`]): its JSON report
-/// with up to [`plant_proc::MAX_EVENTS`] supervision events, its resolved config, the
+/// with up to [`crate::MAX_EVENTS`] supervision events, its resolved config, the
 /// histograms' `.hgrm`/`.hlog` (the probe's too unless `--no-probe`), and the trace.
 fn results_need(cfg: &PlantConfig, probe: bool) -> Need {
     use runtime::results::{CONFIG_BYTES, JSON_BYTES};
     let run_s = cfg.capacity as f64 * cfg.period_ns as f64 / 1e9;
-    let mut hists = plant_proc::HIST_NAMES.to_vec();
+    let mut hists = crate::HIST_NAMES.to_vec();
     if probe {
-        hists.push(plant_proc::probe::HIST_NAME);
+        hists.push(crate::probe::HIST_NAME);
     }
-    let columns = plant_proc::TRACE_HEADER.split(',').count() as u64;
+    let columns = crate::TRACE_HEADER.split(',').count() as u64;
     Need::new()
-        .file(
-            "plant.json",
-            JSON_BYTES + plant_proc::MAX_EVENTS as u64 * 256,
-        )
+        .file("plant.json", JSON_BYTES + crate::MAX_EVENTS as u64 * 256)
         .file("config.plant.toml", CONFIG_BYTES)
         .histograms(&hists, run_s)
         .csv("trace.csv", cfg.capacity as u64, columns)

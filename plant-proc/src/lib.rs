@@ -49,6 +49,7 @@
 //! sequence numbers are not lost torques either). The loss timer restarts at the re-phase: the
 //! silence was the plant's own. The schedule itself is never shifted.
 
+pub mod app;
 pub mod probe;
 
 use std::sync::Arc;

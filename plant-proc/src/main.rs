@@ -1,11 +1,10 @@
-//! `plant-proc`: the plant process of pendulum-rt. See `--help`, [`app`] for the flags and the
-//! run, and the crate docs of [`plant_proc`] for the cycle.
+//! `plant-proc`: the plant process of pendulum-rt. See `--help`, [`plant_proc::app`] for the
+//! flags and the run, and the crate docs of [`plant_proc`] for the cycle.
 //!
 //! Exit status: 0 when the run ended under control, 3 when it ended with the controller lost
 //! (results written either way), 2 for a bad flag or value, 1 for any other failure.
 
-mod app;
-
+use plant_proc::app;
 use std::process::ExitCode;
 
 #[global_allocator]

@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use crate::{ControllerConfig, ControllerLoop, WakeMode};
 use anyhow::{Context, Result};
 use clap::Args;
 use common::laws;
-use controller_proc::{ControllerConfig, ControllerLoop, WakeMode};
 use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError, bounded};
 use runtime::report::{
     ControllerHistograms, ControllerInfo, ControllerReport, QpReport, prepare_out_dir,
@@ -142,7 +142,7 @@ impl RunCmd {
             incarnation: runtime::liveness::new_incarnation(),
             rejoin_timeout_ns: (self.rejoin_timeout_s * 1e9) as u64,
             law_rehearsal: !self.no_law_rehearsal,
-            fault_nonfinite_at: std::env::var(controller_proc::FAULT_NONFINITE_TORQUE_ENV)
+            fault_nonfinite_at: std::env::var(crate::FAULT_NONFINITE_TORQUE_ENV)
                 .ok()
                 .and_then(|v| v.parse().ok()),
         };
@@ -156,7 +156,7 @@ impl RunCmd {
                 runtime::results::JSON_BYTES + 4 * design_bytes,
             )
             .file("config.controller.toml", runtime::results::CONFIG_BYTES)
-            .histograms(&controller_proc::HIST_NAMES, run_s);
+            .histograms(&crate::HIST_NAMES, run_s);
         if self.check {
             // the same refusal as the reservation's, without creating the files
             runtime::results::check_free(&self.out, "controller", &need)?;
@@ -200,13 +200,13 @@ impl RunCmd {
         )?;
         let (interrupted, loop_error) = match outcome.end.take() {
             None => (true, None),
-            Some(Ok(end)) => (end == controller_proc::RunEnd::Signal, None),
+            Some(Ok(end)) => (end == crate::RunEnd::Signal, None),
             Some(Err(e)) => (false, Some(e)),
         };
-        if loop_error.as_ref().is_some_and(|e| {
-            e.downcast_ref::<controller_proc::ControllerError>()
-                .is_some()
-        }) {
+        if loop_error
+            .as_ref()
+            .is_some_and(|e| e.downcast_ref::<crate::ControllerError>().is_some())
+        {
             // the refusal was sent to the plant: keep the ports a moment so it arrives
             std::thread::sleep(Duration::from_nanos(period_ns.min(200_000_000)));
         }
@@ -215,13 +215,13 @@ impl RunCmd {
         let plant_on_this_host = watch.as_ref().is_none_or(|w| w.events().peer_found_here());
         drop(watch);
         let plant_died = lp.plant_died();
-        if lp.end() == controller_proc::RunEnd::PlantSilent {
+        if lp.end() == crate::RunEnd::PlantSilent {
             eprintln!(
                 "controller-proc: the plant is on another host (no plant process here) and sent nothing for --rejoin-timeout-s {}: taken as gone",
                 self.rejoin_timeout_s
             );
         }
-        if lp.end() == controller_proc::RunEnd::PlantLeft {
+        if lp.end() == crate::RunEnd::PlantLeft {
             eprintln!(
                 "controller-proc: the plant left (its process exited cleanly, or no publisher of its state is left on this host): ending"
             );

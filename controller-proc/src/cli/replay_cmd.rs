@@ -35,7 +35,7 @@ use common::{LawKind, Measurement, laws};
 use runtime::cli::UsageError;
 use runtime::report::ControllerReport;
 
-use crate::run_cmd::RunCmd;
+use crate::cli::run_cmd::RunCmd;
 
 /// Flags of `replay`.
 #[derive(Debug, Args)]
