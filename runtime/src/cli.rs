@@ -37,7 +37,9 @@ pub fn one_line(msg: &str) -> String {
 }
 
 /// One rule for every floating-point flag of `cmd` and its subcommands (applied by
-/// [`parse_or_exit`]): a value may start with a hyphen (`--torque-limit -1`, `--theta-dot0
+/// [`parse_or_exit`]), and one for every boolean flag: a boolean flag is given alone
+/// (`--no-probe`) or with `=true`/`=false` (`--no-probe=false` leaves it off). A float's value
+/// may start with a hyphen (`--torque-limit -1`, `--theta-dot0
 /// -inf` reach their check instead of being read as flags), and a value that is not a finite
 /// number (`inf`, `NaN`, `1e999`) is refused by clap with the flag's name, exit status 2. The
 /// ranges of each flag are checked after parsing by the process that takes it.
@@ -46,6 +48,17 @@ pub fn harden(cmd: clap::Command) -> clap::Command {
     cmd.mut_args(|a| {
         if a.get_value_parser().type_id() == f64_id {
             a.allow_hyphen_values(true).value_parser(finite_f64)
+        } else if matches!(a.get_action(), clap::ArgAction::SetTrue) {
+            // `--no-probe` or `--no-probe=true|false`, as a config file's `no-probe = false`
+            a.action(clap::ArgAction::Set)
+                .num_args(0..=1)
+                .require_equals(true)
+                .default_missing_value("true")
+                .default_value("false")
+                .hide_default_value(true)
+                .hide_possible_values(true)
+                .value_name("true|false")
+                .value_parser(clap::value_parser!(bool))
         } else {
             a
         }
@@ -69,14 +82,14 @@ pub fn finite_f64(s: &str) -> Result<f64, String> {
 pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
     let argv: Vec<std::ffi::OsString> = std::env::args_os().collect();
     let section = crate::config::section_of(name);
-    let (args, from_file) = match crate::config::expand(&argv, section) {
+    let cmd = harden(P::command());
+    let (args, from_file) = match crate::config::expand(&argv, section, &cmd) {
         Ok(x) => x,
         Err(e) => {
             eprintln!("{name}: error: {e}");
             std::process::exit(2);
         }
     };
-    let cmd = harden(P::command());
     let parsed = cmd
         .clone()
         .try_get_matches_from(&args)
@@ -89,12 +102,11 @@ pub fn parse_or_exit<P: clap::Parser>(name: &str) -> P {
         Err(e) if !e.use_stderr() => e.exit(), // --help, --version
         Err(e) => {
             let line = one_line(&e.render().to_string());
-            let blamed = from_file.iter().find(|f| line.contains(f.as_str()));
+            let blamed = from_file
+                .iter()
+                .find(|(flag, _)| line.contains(&format!("'{flag}")));
             match blamed {
-                Some(f) => eprintln!(
-                    "{name}: {line} (key {} of the --config file)",
-                    f.trim_start_matches("--")
-                ),
+                Some((_, place)) => eprintln!("{name}: {line} ({place})"),
                 None => eprintln!("{name}: {line}"),
             }
             std::process::exit(2);

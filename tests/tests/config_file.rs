@@ -54,7 +54,9 @@ fn a_run_started_from_its_config_toml_is_the_same_run_again() {
         "{text}"
     );
     assert!(
-        text.contains("law = \"gpc\"") && text.contains("theta0 = \"0.1\""),
+        text.contains("law = \"gpc\"")
+            && text.contains("theta0 = 0.1\n")
+            && text.contains("period-ms = 20.0\n"),
         "{text}"
     );
 
