@@ -319,6 +319,9 @@ fn selected<'a>(cmd: &'a clap::Command, args: &[OsString]) -> (&'a clap::Command
     }
 }
 
+/// A flag that came from a config file (`--law`) and its place (`FILE:LINE:COL: key law`).
+pub type Blame = (String, String);
+
 /// `args` (argv) with `--config FILE` expanded for `section` ([`section_of`] the program) and
 /// the command `cmd`: the file's flags inserted after the program (and after its subcommand,
 /// if the first argument is one), before the command line's own. The `--config` argument
@@ -328,7 +331,7 @@ pub fn expand(
     args: &[OsString],
     section: &str,
     cmd: &clap::Command,
-) -> Result<(Vec<OsString>, Vec<(String, String)>), ConfigError> {
+) -> Result<(Vec<OsString>, Vec<Blame>), ConfigError> {
     let mut file = None;
     for (i, a) in args.iter().enumerate() {
         let s = a.to_string_lossy();
