@@ -69,7 +69,7 @@ fn run_sh_runs_both_processes_and_prints_the_report() {
         rec.metadata
     );
     assert!(
-        stderr.contains("run.sh: pendulum-observe record: 20 states"),
+        stderr.contains("pendulum: pendulum-observe record: 20 states"),
         "{stderr}"
     );
     let left = runtime::transport::leftover_files(&domain);
@@ -95,6 +95,77 @@ fn run_sh_runs_both_processes_and_prints_the_report() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// A config file alone sets the run: top-level keys go to each process that has the flag
+/// (`law` to the controller, `period-ms` and `cycles` to both), a `[plant]` table to the plant,
+/// and nothing the launcher defaults overrides them; the command line overrides the file.
+#[test]
+fn run_sh_runs_a_pair_from_a_config_file_alone() {
+    let (domain, out) = scratch("runsh-config");
+    std::fs::create_dir_all(&out).unwrap();
+    let cfg = out.join("pair.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "period-ms = 20\ncycles = 30\nlaw = \"gpc\"\ndomain = \"{domain}\"\nno-record = true\n\n[plant]\ntheta0 = 0.05\n"
+        ),
+    )
+    .unwrap();
+    let run = out.join("run");
+    let o = run_sh(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let r = read_json(&run.join("report.json"));
+    assert_eq!(r["law"], "gpc", "{stderr}");
+    assert_eq!(r["cycles"], 30, "{stderr}");
+    assert_eq!(r["period_ns"], 20_000_000, "{stderr}");
+    assert!(
+        !run.join("run.mcap").exists(),
+        "no-record = true was ignored"
+    );
+    let cfg_out = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(
+        cfg_out.contains("theta0 = 0.05\n") && cfg_out.contains("period-ms = 20.0\n"),
+        "{cfg_out}"
+    );
+    // the command line overrides the file
+    let run2 = out.join("run2");
+    let o = run_sh(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--cycles",
+        "12",
+        "--out",
+        run2.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read_json(&run2.join("report.json"))["cycles"], 12);
+    // a key no process has: one line with the file, line and column, status 2, nothing run
+    std::fs::write(&cfg, "period-ms = 20\nlwa = \"gpc\"\n").unwrap();
+    let o = run_sh(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| !l.starts_with("run.sh: building"))
+        .collect();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].contains("pair.toml:2:1") && lines[0].contains("lwa"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 #[test]
 fn run_sh_refuses_bad_input_with_one_line_and_status_2() {
     let (domain, out) = scratch("runsh-bad");
@@ -104,7 +175,7 @@ fn run_sh_refuses_bad_input_with_one_line_and_status_2() {
         (vec!["--theta0", "abc"], "abc"),
         (vec!["--np", "2", "--nc", "5"], "Np = 2"),
         (vec!["--period-ms", "-5"], "-5"),
-        (vec!["--cycles"], "--cycles needs a value"),
+        (vec!["--cycles"], "a value is required for '--cycles"),
         (vec!["stray"], "stray"),
         // --cpu would not say which process: refused, not handed to one of them
         (vec!["--cpu", "0"], "--plant-cpu N and --controller-cpu N"),

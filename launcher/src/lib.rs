@@ -1,0 +1,7 @@
+//! `pendulum`, the launcher of pendulum-rt: `pendulum run` starts the plant, the controller
+//! and the recorder as one run and prints the merged report. It knows every flag of both
+//! processes because it reads their clap commands ([`flags`]); how it holds the run is in
+//! [`launch`].
+
+pub mod flags;
+pub mod launch;

@@ -1,0 +1,49 @@
+//! `pendulum`: the launcher of pendulum-rt. See `pendulum run --help` and the [`launcher`]
+//! crate.
+//!
+//! Exit status of `run`: the plant's (0: the run ended under control, 3: with the controller
+//! lost), else the controller's; 128 + N when signal N stopped it (130: Ctrl-C); 2 for a bad
+//! flag, key or value (one line, before anything starts); 1 for any other failure.
+
+use std::ffi::OsString;
+use std::process::ExitCode;
+
+use clap::Command;
+use launcher::flags::{Routes, run_command};
+
+fn main() -> ExitCode {
+    let argv: Vec<OsString> = std::env::args_os().collect();
+    let routes = match Routes::new() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("pendulum: error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let cmd = Command::new("pendulum")
+        .version(env!("CARGO_PKG_VERSION"))
+        .about("The launcher of pendulum-rt: runs the plant and the controller as one run")
+        .subcommand_required(true)
+        .arg_required_else_help(true)
+        .after_help("Examples:\n  pendulum run\n  pendulum run --law gpc --period-ms 20\n  pendulum run --help")
+        .subcommand(run_command(&routes));
+    let m = match cmd.try_get_matches_from(&argv) {
+        Ok(m) => m,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            eprintln!(
+                "pendulum: {}",
+                runtime::cli::one_line(&e.render().to_string())
+            );
+            return ExitCode::from(2);
+        }
+    };
+    let Some(("run", rm)) = m.subcommand() else {
+        return ExitCode::from(2);
+    };
+    let result = launcher::launch::plan(&routes, rm).and_then(|p| launcher::launch::run(p, &argv));
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => runtime::cli::exit_status("pendulum", Err(e)),
+    }
+}
