@@ -48,9 +48,9 @@ me=run_two_hosts.sh
 law=ppid cycles=100 period=100 out="" netem="" tunnel="" poll=10 reactive=1 port=7447
 shaper=auto cut_at="" cut_s=1
 domain="two-$$-$(od -An -N3 -tx1 /dev/urandom | tr -d ' \n')"
-plant_args=() ctrl_args=()
-# the other flags go to plant-proc, controller-proc or both, as in run.sh (route_flag)
-source "$here/scripts/flags.sh"
+plant_args=() ctrl_args=() rest=()
+# the other flags (and their values) go to plant-proc, controller-proc or both: the launcher
+# routes them from both processes' own flag definitions (`pendulum route`, below)
 
 usage() { sed -n '2,/^set -euo/p' "$0" | grep '^#' | sed 's/^# \{0,1\}//'; }
 need() { [ $# -ge 2 ] || { echo "$me: error: $1 needs a value" >&2; exit 2; }; }
@@ -70,9 +70,7 @@ while [ $# -gt 0 ]; do
     --no-reactive) reactive=0; shift ;;
     --port) need "$@"; port=$2; shift 2 ;;
     --domain) need "$@"; domain=$2; shift 2 ;;
-    --*=*) flag=${1%%=*}; val=${1#*=}; set -- "$flag" "$val" "${@:2}" ;;
-    --*) route_flag "$@" || need "$@"; shift "$route_n" ;;
-    *) echo "$me: error: unexpected argument '$1' (flags start with --; see --help)" >&2; exit 2 ;;
+    *) rest+=("$1"); shift ;;
   esac
 done
 
@@ -116,11 +114,18 @@ if [ -n "$cut_at" ]; then
 fi
 
 echo "$me: building (release) ..." >&2
-cargo build --release -q -p plant-proc -p controller-proc
+cargo build --release -q -p plant-proc -p controller-proc -p launcher
 [ -z "$netem" ] || cargo build --release -q -p integration-tests --bin link-delay
 bin="${CARGO_TARGET_DIR:-$here/target}/release"
 bin=$(realpath "$bin")
 relay_bin="$bin/link-delay" # runs in the network namespace only, where /tmp is the machine's
+# each process's share of the other flags, NUL-separated; a flag no process has: one line, exit 2
+routed=$(mktemp)
+for side in plant controller; do
+  "$bin/pendulum" route --to "$side" -- ${rest[@]+"${rest[@]}"} >"$routed" || { rm -f "$routed"; exit 2; }
+  if [ "$side" = plant ]; then mapfile -d '' -t plant_args <"$routed"; else mapfile -d '' -t ctrl_args <"$routed"; fi
+done
+rm -f "$routed"
 
 [ -n "$out" ] || out="runs/$(date -u +%Y%m%dT%H%M%SZ)-two-hosts-$$"
 mkdir -p "$out"

@@ -519,6 +519,28 @@ pub fn push_flag(out: &mut Vec<OsString>, long: &str, arg: &Arg, vals: &[String]
     }
 }
 
+/// `pendulum route`: the words of `args` (flags of `pendulum run`, a config file included)
+/// that the plant (`plant`) or the controller takes, as given: no launcher default is added,
+/// and the launcher's own flags are refused (they mean nothing to a script that starts the
+/// processes itself).
+pub fn route(routes: &Routes, plant: bool, args: &[OsString]) -> Result<Vec<OsString>, String> {
+    let mut argv: Vec<OsString> = vec!["run".into()];
+    argv.extend(args.iter().cloned());
+    let m = run_command(routes)
+        .try_get_matches_from(&argv)
+        .map_err(|e| runtime::cli::one_line(&e.render().to_string()).replace("error: ", ""))?;
+    for own in OWN.iter().chain(["cpu", "check"].iter()) {
+        if *own != "config" && m.value_source(own) == Some(ValueSource::CommandLine) {
+            return Err(format!(
+                "--{own} is a flag of pendulum run itself, not of a process"
+            ));
+        }
+    }
+    let r = Resolved::new(routes, &m)?;
+    let p = if plant { Proc::Plant } else { Proc::Controller };
+    Ok(r.words(routes, p, &[]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

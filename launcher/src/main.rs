@@ -26,7 +26,29 @@ fn main() -> ExitCode {
         .subcommand_required(true)
         .arg_required_else_help(true)
         .after_help("Examples:\n  pendulum run\n  pendulum run --law gpc --period-ms 20\n  pendulum run --help")
-        .subcommand(run_command(&routes));
+        .subcommand(run_command(&routes))
+        .subcommand(
+            Command::new("route")
+                .about(
+                    "Print the flags of ARGS that one process takes, NUL-separated (for scripts \
+                     that start the processes themselves, as scripts/run_two_hosts.sh does)",
+                )
+                .arg(
+                    clap::Arg::new("to")
+                        .long("to")
+                        .required(true)
+                        .value_parser(["plant", "controller"])
+                        .help("The process"),
+                )
+                .arg(
+                    clap::Arg::new("args")
+                        .num_args(0..)
+                        .last(true)
+                        .allow_hyphen_values(true)
+                        .value_parser(clap::value_parser!(OsString))
+                        .help("Flags of pendulum run, after --"),
+                ),
+        );
     let m = match cmd.try_get_matches_from(&argv) {
         Ok(m) => m,
         Err(e) if !e.use_stderr() => e.exit(),
@@ -38,6 +60,28 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if let Some(("route", rm)) = m.subcommand() {
+        let to = rm.get_one::<String>("to").map(String::as_str);
+        let args: Vec<OsString> = rm
+            .get_many::<OsString>("args")
+            .map(|v| v.cloned().collect())
+            .unwrap_or_default();
+        return match launcher::flags::route(&routes, to == Some("plant"), &args) {
+            Ok(words) => {
+                use std::io::Write;
+                let mut out = std::io::stdout().lock();
+                for w in words {
+                    let _ = out.write_all(w.as_encoded_bytes());
+                    let _ = out.write_all(b"\0");
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("pendulum: error: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
     let Some(("run", rm)) = m.subcommand() else {
         return ExitCode::from(2);
     };
