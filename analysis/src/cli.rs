@@ -15,7 +15,7 @@ use crate::{PROGRAM, cyclictest, figures, plot, plot_compare, scaling};
 /// Offline analysis of pendulum-rt's runs: compares the two-process runs of several laws,
 /// turns the scaling bench into SCALING.md, lists the laws.
 #[derive(Debug, Parser)]
-#[command(name = "pendulum-analyze", version, about, long_about = None)]
+#[command(name = "pendulum-analyze", version, about, long_about = None, after_help = "Examples:\n  pendulum-analyze compare --out runs/cmp runs/ppid runs/gpc\n  pendulum-analyze floor runs/x\n  pendulum-analyze laws --help")]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]

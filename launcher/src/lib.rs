@@ -3,5 +3,6 @@
 //! processes because it reads their clap commands ([`flags`]); how it holds the run is in
 //! [`launch`].
 
+pub mod completions;
 pub mod flags;
 pub mod launch;

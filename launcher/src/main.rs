@@ -11,6 +11,14 @@ use std::process::ExitCode;
 use clap::Command;
 use launcher::flags::{Routes, run_command};
 
+/// `pendulum`'s own command, for its completion script.
+fn cmd_for_completion(routes: &Routes) -> Command {
+    Command::new("pendulum")
+        .subcommand(run_command(routes))
+        .subcommand(Command::new("completions"))
+        .subcommand(Command::new("route"))
+}
+
 fn main() -> ExitCode {
     let argv: Vec<OsString> = std::env::args_os().collect();
     let routes = match Routes::new() {
@@ -27,6 +35,28 @@ fn main() -> ExitCode {
         .arg_required_else_help(true)
         .after_help("Examples:\n  pendulum run\n  pendulum run --law gpc --period-ms 20\n  pendulum run --help")
         .subcommand(run_command(&routes))
+        .subcommand(
+            Command::new("completions")
+                .about("Print the shell completion script of one of pendulum-rt's programs")
+                .after_help(
+                    "Examples:\n  pendulum completions bash > ~/.local/share/bash-completion/completions/pendulum\n  \
+                     pendulum completions bash --bin controller-proc > ~/.local/share/bash-completion/completions/controller-proc\n  \
+                     pendulum completions zsh --bin plant-proc > ~/.zfunc/_plant-proc",
+                )
+                .arg(
+                    clap::Arg::new("shell")
+                        .required(true)
+                        .value_parser(clap::value_parser!(clap_complete::Shell))
+                        .help("bash, zsh, fish, elvish or powershell"),
+                )
+                .arg(
+                    clap::Arg::new("bin")
+                        .long("bin")
+                        .default_value("pendulum")
+                        .value_parser(launcher::completions::PROGRAMS)
+                        .help("The program"),
+                ),
+        )
         .subcommand(
             Command::new("route")
                 .about(
@@ -60,6 +90,19 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if let Some(("completions", cm)) = m.subcommand() {
+        let shell = *cm
+            .get_one::<clap_complete::Shell>("shell")
+            .expect("required");
+        let given = cm.get_one::<String>("bin").expect("defaulted");
+        let bin = launcher::completions::PROGRAMS
+            .into_iter()
+            .find(|p| p == given)
+            .unwrap_or("pendulum");
+        let cmd = launcher::completions::command_of(bin, cmd_for_completion(&routes));
+        print!("{}", launcher::completions::script(shell, cmd, bin));
+        return ExitCode::SUCCESS;
+    }
     if let Some(("route", rm)) = m.subcommand() {
         let to = rm.get_one::<String>("to").map(String::as_str);
         let args: Vec<OsString> = rm

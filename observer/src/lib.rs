@@ -17,7 +17,7 @@ pub const PROGRAM: &str = "pendulum-observe";
 
 /// `pendulum-observe`: watch a running plant/controller pair.
 #[derive(Debug, Parser)]
-#[command(name = PROGRAM, version, about, long_about = None)]
+#[command(name = PROGRAM, version, about, long_about = None, after_help = "Examples:\n  pendulum-observe monitor --domain d1\n  pendulum-observe record --domain d1 --out runs/x/run.mcap\n  pendulum-observe monitor --help")]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]

@@ -30,7 +30,7 @@ use runtime::results::{Need, Results};
 /// control, 3 when it ended with the controller lost, 2 for a bad flag or value, 1 for any
 /// other failure.
 #[derive(Debug, Parser)]
-#[command(version, about, long_about = None, args_override_self = true)]
+#[command(version, about, long_about = None, args_override_self = true, after_help = "Examples:\n  plant-proc --domain d1 --out runs/x & controller-proc run --domain d1 --out runs/x\n  plant-proc --period-ms 10 --cycles 1000 --on-loss ramp --ramp-ms 200 --out runs/y\n  plant-proc --config runs/x/config.toml --out runs/again   (rerun a run; or: scripts/run.sh, which starts both)")]
 pub struct Cli {
     #[command(flatten)]
     model: ModelFlags,

@@ -706,3 +706,18 @@ impl InitialFlags {
         ])
     }
 }
+
+/// Mends the bash completion script that `clap_complete` 4 writes for a program whose name has
+/// a hyphen and that has subcommands: the script selects a subcommand's case by
+/// `controller__proc__subcmd__run` but labels the case `controller__subcmd__proc__subcmd__run`
+/// (upstream clap-rs/clap#6421), so completion stopped after the subcommand (`run --la<Tab>`
+/// gave nothing). Every label is renamed to the name the selector uses; a script without the
+/// defect is returned unchanged. `tests/tests/completions.rs` completes in a real bash.
+pub fn mend_bash_completion(script: &str, bin: &str) -> String {
+    if !bin.contains('-') {
+        return script.to_string();
+    }
+    let wrong = format!("{}__subcmd__", bin.replace('-', "__subcmd__"));
+    let right = format!("{}__subcmd__", bin.replace('-', "__"));
+    script.replace(&wrong, &right)
+}

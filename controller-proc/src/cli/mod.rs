@@ -13,7 +13,7 @@ use clap::{CommandFactory, Parser, Subcommand};
 /// The controller of pendulum-rt: designs the paper's GPC and predictive-PID laws, simulates
 /// them offline, and runs them against `plant-proc` over iceoryx2 shared memory.
 #[derive(Debug, Parser)]
-#[command(version, about, long_about = None)]
+#[command(version, about, long_about = None, after_help = "Examples:\n  controller-proc design --model paper\n  controller-proc simulate --law ppid --scenario ramp --csv -\n  controller-proc run --law gpc --domain d1 --out runs/x   (beside plant-proc --domain d1 --out runs/x)")]
 pub struct Cli {
     #[command(subcommand)]
     /// The subcommand.
@@ -27,7 +27,7 @@ pub enum Command {
     /// Run the closed loop offline (docs/CONTROL.md S7) and print the trace and tracking metrics.
     Simulate(simulate_cmd::SimulateCmd),
     /// Run the controller against a running plant-proc over iceoryx2 (the real-time loop).
-    #[command(args_override_self = true)]
+    #[command(args_override_self = true, after_help = "Examples:\n  controller-proc run --law gpc --domain d1 --out runs/x   (with plant-proc --domain d1 --out runs/x)\n  controller-proc run --law cgpc --u-min -20 --u-max 20 --check --out runs/x\n  controller-proc run --config runs/x/config.toml --out runs/again")]
     Run(run_cmd::RunCmd),
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),
@@ -55,12 +55,18 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Replay(c) => c.run(),
         Command::Clean(c) => c.run(),
         Command::Completions { shell } => {
-            clap_complete::generate(
-                shell,
-                &mut Cli::command(),
-                "controller-proc",
-                &mut std::io::stdout(),
-            );
+            let mut buf = Vec::new();
+            let mut cmd = runtime::cli::harden(Cli::command());
+            clap_complete::generate(shell, &mut cmd, "controller-proc", &mut buf);
+            let text = String::from_utf8_lossy(&buf);
+            let text = match shell {
+                clap_complete::Shell::Bash => {
+                    runtime::cli::mend_bash_completion(&text, "controller-proc")
+                }
+                _ => text.into_owned(),
+            };
+            use std::io::Write as _;
+            std::io::stdout().write_all(text.as_bytes())?;
             Ok(())
         }
     }
