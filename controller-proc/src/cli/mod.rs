@@ -27,7 +27,10 @@ pub enum Command {
     /// Run the closed loop offline (docs/CONTROL.md S7) and print the trace and tracking metrics.
     Simulate(simulate_cmd::SimulateCmd),
     /// Run the controller against a running plant-proc over iceoryx2 (the real-time loop).
-    #[command(args_override_self = true, after_help = "Examples:\n  controller-proc run --law gpc --domain d1 --out runs/x   (with plant-proc --domain d1 --out runs/x)\n  controller-proc run --law cgpc --u-min -20 --u-max 20 --check --out runs/x\n  controller-proc run --config runs/x/config.toml --out runs/again")]
+    #[command(
+        args_override_self = true,
+        after_help = "Examples:\n  controller-proc run --law gpc --domain d1 --out runs/x   (with plant-proc --domain d1 --out runs/x)\n  controller-proc run --law cgpc --u-min -20 --u-max 20 --check --out runs/x\n  controller-proc run --config runs/x/config.toml --out runs/again"
+    )]
     Run(run_cmd::RunCmd),
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),
