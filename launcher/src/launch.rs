@@ -49,7 +49,7 @@ macro_rules! say {
 
 /// The directory of the other binaries: the launcher's own (`target/release`), or
 /// `PENDULUM_RT_BIN_DIR`.
-fn bin_dir() -> PathBuf {
+pub(crate) fn bin_dir() -> PathBuf {
     if let Some(d) = std::env::var_os("PENDULUM_RT_BIN_DIR") {
         return PathBuf::from(d);
     }
@@ -115,7 +115,7 @@ fn random_domain() -> String {
 }
 
 /// UTC time as `YYYYMMDDTHHMMSSZ`.
-fn utc_stamp() -> String {
+pub(crate) fn utc_stamp() -> String {
     let s = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs() as i64)
@@ -317,7 +317,7 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
 }
 
 /// A child's pidfd (`pidfd_open(2)`): readable once the child has ended.
-fn pidfd(child: &Child) -> Result<OwnedFd> {
+pub(crate) fn pidfd(child: &Child) -> Result<OwnedFd> {
     // SAFETY: pidfd_open(2) with a pid we own and no flags; the result is checked.
     let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, child.id() as libc::pid_t, 0) };
     if fd < 0 {
@@ -329,7 +329,7 @@ fn pidfd(child: &Child) -> Result<OwnedFd> {
 
 /// Waits until one of `fds` is readable or `timeout` passed (`None`: no limit); returns the
 /// readable ones' indices.
-fn wait_any(fds: &[RawFd], timeout: Option<Duration>) -> Vec<usize> {
+pub(crate) fn wait_any(fds: &[RawFd], timeout: Option<Duration>) -> Vec<usize> {
     let mut p: Vec<libc::pollfd> = fds
         .iter()
         .map(|&fd| libc::pollfd {

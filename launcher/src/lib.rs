@@ -1,8 +1,9 @@
 //! `pendulum`, the launcher of pendulum-rt: `pendulum run` starts the plant, the controller
 //! and the recorder as one run and prints the merged report. It knows every flag of both
 //! processes because it reads their clap commands ([`flags`]); how it holds the run is in
-//! [`launch`].
+//! [`launch`]. `pendulum compare`, `soak` and `pairs` ([`tools`]) are many such runs.
 
 pub mod completions;
 pub mod flags;
 pub mod launch;
+pub mod tools;

@@ -8,13 +8,17 @@
 use std::ffi::OsString;
 use std::process::ExitCode;
 
-use clap::Command;
+use clap::{Args, Command, FromArgMatches};
 use launcher::flags::{Routes, run_command};
+use launcher::tools::{CompareArgs, PairsArgs, SoakArgs};
 
 /// `pendulum`'s own command, for its completion script.
 fn cmd_for_completion(routes: &Routes) -> Command {
     Command::new("pendulum")
         .subcommand(run_command(routes))
+        .subcommand(CompareArgs::augment_args(Command::new("compare")))
+        .subcommand(SoakArgs::augment_args(Command::new("soak")))
+        .subcommand(PairsArgs::augment_args(Command::new("pairs")))
         .subcommand(Command::new("completions"))
         .subcommand(Command::new("route"))
 }
@@ -35,6 +39,9 @@ fn main() -> ExitCode {
         .arg_required_else_help(true)
         .after_help("Examples:\n  pendulum run\n  pendulum run --law gpc --period-ms 20\n  pendulum run --help")
         .subcommand(run_command(&routes))
+        .subcommand(CompareArgs::augment_args(Command::new("compare")))
+        .subcommand(SoakArgs::augment_args(Command::new("soak")))
+        .subcommand(PairsArgs::augment_args(Command::new("pairs")))
         .subcommand(
             Command::new("completions")
                 .about("Print the shell completion script of one of pendulum-rt's programs")
@@ -100,7 +107,12 @@ fn main() -> ExitCode {
             .find(|p| p == given)
             .unwrap_or("pendulum");
         let cmd = launcher::completions::command_of(bin, cmd_for_completion(&routes));
-        print!("{}", launcher::completions::script(shell, cmd, bin));
+        use std::io::Write;
+        let _ = write!(
+            std::io::stdout(),
+            "{}",
+            launcher::completions::script(shell, cmd, bin)
+        );
         return ExitCode::SUCCESS;
     }
     if let Some(("route", rm)) = m.subcommand() {
@@ -121,6 +133,27 @@ fn main() -> ExitCode {
             }
             Err(e) => {
                 eprintln!("pendulum: error: {e}");
+                ExitCode::from(2)
+            }
+        };
+    }
+    let tool = match m.subcommand() {
+        Some(("compare", sm)) => {
+            Some(CompareArgs::from_arg_matches(sm).map(launcher::tools::compare))
+        }
+        Some(("soak", sm)) => Some(SoakArgs::from_arg_matches(sm).map(launcher::tools::soak)),
+        Some(("pairs", sm)) => Some(PairsArgs::from_arg_matches(sm).map(launcher::tools::pairs)),
+        _ => None,
+    };
+    if let Some(t) = tool {
+        return match t {
+            Ok(Ok(code)) => ExitCode::from(code),
+            Ok(Err(e)) => runtime::cli::exit_status("pendulum", Err(e)),
+            Err(e) => {
+                eprintln!(
+                    "pendulum: {}",
+                    runtime::cli::one_line(&e.render().to_string())
+                );
                 ExitCode::from(2)
             }
         };

@@ -536,3 +536,92 @@ fn run_sh_places_each_process_on_its_cpu_and_priority_0_is_sched_other_everywher
     }
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `scripts/compare.sh` (`pendulum compare`): every run a `pendulum run`, then the comparison.
+#[test]
+fn compare_sh_runs_each_law_through_the_launcher_and_compares_them() {
+    let _ = (binaries(), observer_binary());
+    let out = std::env::temp_dir().join(format!("pendulum-rt-compare-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(workspace_root().join("scripts/compare.sh"))
+        .args(["--laws", "ppid gpc", "--cycles", "20", "--period-ms", "20"])
+        .args([
+            "--no-figure-runs",
+            "--no-cyclictest",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--", "--no-record"])
+        .output()
+        .expect("running scripts/compare.sh");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "compare.sh failed\n{stdout}\n{stderr}");
+    for law in ["ppid", "gpc"] {
+        let r = read_json(&out.join("runs").join(law).join("report.json"));
+        assert_eq!(r["law"], law);
+        assert_eq!(r["cycles"], 20);
+        assert_eq!(r["period_ns"], 20_000_000);
+    }
+    assert!(out.join("compare.json").exists() && out.join("compare.md").exists());
+    assert!(stderr.contains("[2/2] gpc"), "{stderr}");
+    // a bad flag for the runs: one line, exit 2, nothing run
+    let bad = out.join("bad");
+    let o = Command::new(workspace_root().join("scripts/compare.sh"))
+        .args([
+            "--laws",
+            "ppid",
+            "--out",
+            bad.to_str().unwrap(),
+            "--",
+            "--theta0",
+            "abc",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(!bad.join("runs").join("ppid").join("plant.log").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `scripts/soak.sh` (`pendulum soak`): a short soak through the launcher, its summary equal to
+/// its own report.json.
+#[test]
+fn soak_sh_runs_a_pair_and_summarizes_it_from_its_files() {
+    let _ = (binaries(), observer_binary());
+    let out = std::env::temp_dir().join(format!("pendulum-rt-soak-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let o = Command::new(workspace_root().join("scripts/soak.sh"))
+        .args([
+            "--minutes",
+            "0.1",
+            "--period-ms",
+            "20",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--", "--no-record", "--law", "gpc"])
+        .output()
+        .expect("running scripts/soak.sh");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "soak.sh failed\n{stdout}\n{stderr}");
+    let r = read_json(&out.join("report.json"));
+    assert_eq!(r["cycles"], 300);
+    let first = stdout
+        .lines()
+        .find(|l| l.starts_with("soak: 300 cycles at 20 ms"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(
+        first.contains(&format!("lost {} |", r["lost_samples"]))
+            && first.contains(&format!("deadline misses {} (", r["deadline_misses"])),
+        "{first}\n{r}"
+    );
+    assert!(stdout.contains("soak: tracking final e"), "{stdout}");
+    let _ = std::fs::remove_dir_all(&out);
+}
