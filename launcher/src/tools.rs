@@ -113,7 +113,7 @@ pub struct CompareArgs {
     #[arg(long)]
     no_cyclictest: bool,
     /// The output directory (runs/, figure-runs/, logs/, compare.md, compare.json, the plots).
-    /// Default: runs/compare-<UTC time>.
+    /// Default: `runs/compare-<UTC time>`.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Flags for every `pendulum run`, after --.
@@ -153,7 +153,7 @@ fn cyclictest_installed() -> bool {
 }
 
 /// `pendulum compare`: every law through the two-process loop on the same model, scenario and
-/// period, into DIR/runs/<law>/; then ppid and gpc on the paper's other scenario(s) (ramp and
+/// period, into `DIR/runs/<law>/`; then ppid and gpc on the paper's other scenario(s) (ramp and
 /// step, for Fig. 2 and Fig. 3) into DIR/figure-runs/; then `pendulum-analyze compare`, which
 /// writes DIR/compare.json, DIR/compare.md and the plots. Logs: DIR/logs/.
 pub fn compare(a: CompareArgs) -> Result<Status> {
@@ -413,8 +413,8 @@ pub struct PairsArgs {
     /// The law of every pair.
     #[arg(long, default_value = "ppid")]
     law: String,
-    /// The output directory (DIR/k<K>/p<i>/ per pair; pairs.md, pairs.json and the plot).
-    /// Default: runs/pairs-<UTC time>; it must not exist yet.
+    /// The output directory (`DIR/k<K>/p<i>/` per pair; pairs.md, pairs.json and the plot).
+    /// Default: `runs/pairs-<UTC time>`; it must not exist yet.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Also put the table into this Markdown file (its section is replaced on the next --into).
@@ -599,7 +599,7 @@ pub struct SoakArgs {
     /// The period, ms.
     #[arg(long, default_value = "100")]
     period_ms: String,
-    /// The run directory. Default: runs/soak-<UTC time>[-load].
+    /// The run directory. Default: `runs/soak-<UTC time>[-load]`.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Run nothing: print the summary of the finished run in DIR (its report.json, trace.csv
