@@ -142,7 +142,7 @@ mkdir -p "$work/A/config" "$work/B/config"
 case "$bin/" in
   /tmp/*|/dev/shm/*)
     mkdir -p "$work/bin"
-    cp "$bin/plant-proc" "$bin/controller-proc" "$work/bin/"
+    cp "$bin/plant-proc" "$bin/controller-proc" "$bin/pendulum" "$work/bin/"
     bin="$work/bin" ;;
 esac
 case "$tunnel" in
@@ -152,13 +152,17 @@ case "$tunnel" in
     tunnel="$work/bin/iox2-link-tunnel-zenoh" ;;
 esac
 
-common=(--period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out")
-[[ " ${plant_args[*]-} " == *" --rehearsal-us "* ]] || plant_args+=(--rehearsal-us 0)
-plant_cmd=("$bin/plant-proc" "${common[@]}" ${plant_args[@]+"${plant_args[@]}"})
+# each host's side is started by the launcher (`pendulum run --side`: it routes every flag to
+# its process, holds it by pidfd and cleans the host's domain after), unpinned and without
+# SCHED_FIFO as before (--no-pin --priority 0; a --priority in ARGS comes later and wins)
+common=(--period-ms "$period" --cycles "$cycles" --domain "$domain" --out "$out" --law "$law" --no-pin --priority 0)
+side_defaults=()
+[[ " ${plant_args[*]-} " == *" --rehearsal-us "* ]] || side_defaults+=(--rehearsal-us 0)
 # the controller takes a plant on another host as gone after --rejoin-timeout-s of silence
 # (it never sees the plant's process): 2 s here unless given
-[[ " ${ctrl_args[*]+"${ctrl_args[*]}"} " == *" --rejoin-timeout-s "* ]] || ctrl_args+=(--rejoin-timeout-s 2)
-ctrl_cmd=("$bin/controller-proc" run "${common[@]}" --law "$law" ${ctrl_args[@]+"${ctrl_args[@]}"})
+[[ " ${ctrl_args[*]+"${ctrl_args[*]}"} " == *" --rejoin-timeout-s "* ]] || { side_defaults+=(--rejoin-timeout-s 2); ctrl_args+=(--rejoin-timeout-s 2); }
+plant_cmd=("$bin/pendulum" run --side plant "${common[@]}" ${side_defaults[@]+"${side_defaults[@]}"} ${rest[@]+"${rest[@]}"})
+ctrl_cmd=("$bin/pendulum" run --side controller "${common[@]}" ${side_defaults[@]+"${side_defaults[@]}"} ${rest[@]+"${rest[@]}"})
 "${plant_cmd[@]}" --check || exit 2
 "${ctrl_cmd[@]}" --check || exit 2
 

@@ -83,7 +83,9 @@ pub fn command_of(p: Proc) -> Command {
 pub const NOT_ROUTED: [&str; 5] = ["help", "version", "cpu", "check", "config"];
 
 /// The launcher's own flags (not flags of either process).
-pub const OWN: [&str; 6] = [
+pub const OWN: [&str; 8] = [
+    "side",
+    "no-pin",
     "plant-cpu",
     "controller-cpu",
     "no-record",
@@ -206,6 +208,7 @@ fn launcher_default(long: &str) -> Option<&'static str> {
 /// default is in the help text).
 pub fn run_command(routes: &Routes) -> Command {
     let mut cmd = Command::new("run")
+        .args_override_self(true)
         .about("Run the plant and the controller as one run, with the recorder, and print the report")
         .long_about(
             "Run the plant and the controller as two real-time processes (the plant on CPU 0, \
@@ -249,6 +252,12 @@ pub fn run_command(routes: &Routes) -> Command {
                 .help("Pin the controller to this CPU [default: 1, or 0 on a 1-CPU machine]"),
         )
         .arg(
+            Arg::new("no-pin")
+                .long("no-pin")
+                .action(ArgAction::SetTrue)
+                .help("Pin neither process to a CPU (the kernel places them)"),
+        )
+        .arg(
             Arg::new("no-record")
                 .long("no-record")
                 .action(ArgAction::SetTrue)
@@ -269,6 +278,17 @@ pub fn run_command(routes: &Routes) -> Command {
                 .value_name("N")
                 .value_parser(clap::value_parser!(u64).range(1..))
                 .help("cyclictest's loops (implies --cyclictest) [default: the run's cycles, at most 1000]"),
+        )
+        .arg(
+            Arg::new("side")
+                .long("side")
+                .value_parser(["plant", "controller"])
+                .help(
+                    "Start only this process (the other runs elsewhere, e.g. on another host: \
+                     scripts/run_two_hosts.sh starts each host's side so): no recorder, no \
+                     report merge; its stderr is the launcher's; the launcher's exit status is \
+                     the process's",
+                ),
         )
         .arg(
             Arg::new("check")

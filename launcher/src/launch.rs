@@ -88,6 +88,8 @@ pub struct Plan {
     pub dma_off: bool,
     /// Only check.
     pub check_only: bool,
+    /// Only this process (`--side`).
+    pub side: Option<Proc>,
 }
 
 fn usage(msg: impl std::fmt::Display) -> anyhow::Error {
@@ -163,6 +165,11 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
         )));
     }
     let r = Resolved::new(routes, m).map_err(usage)?;
+    let side = match m.get_one::<String>("side").map(String::as_str) {
+        Some("plant") => Some(Proc::Plant),
+        Some(_) => Some(Proc::Controller),
+        None => None,
+    };
     let own_bool = |k: &str| m.get_flag(k) || matches!(r.own(k), Some(toml::Value::Boolean(true)));
     let own_uint = |k: &str| -> Result<Option<u64>> {
         if let Ok(Some(v)) = m.try_get_one::<u64>(k) {
@@ -217,7 +224,8 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
             None => 1,
         },
     };
-    if plant_cpu == controller_cpu && ncpu >= 2 {
+    let pin = !own_bool("no-pin");
+    if pin && plant_cpu == controller_cpu && ncpu >= 2 {
         say!("warning: the plant and the controller are both pinned to CPU {plant_cpu}");
     }
     let record = !own_bool("no-record");
@@ -258,9 +266,12 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
         w
     };
     let mut controller = common(Proc::Controller);
-    controller.extend(["--cpu".into(), controller_cpu.to_string().into()]);
+    if pin {
+        controller.extend(["--cpu".into(), controller_cpu.to_string().into()]);
+    }
     let law = match r.value(Proc::Controller, "law") {
         Some(l) => l,
+        None if side == Some(Proc::Plant) => "ppid".into(),
         None => {
             let mut probe = controller.clone();
             probe.extend(["--out".into(), std::env::temp_dir().into_os_string()]);
@@ -293,7 +304,9 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
     };
     controller.extend(["--out".into(), out.clone().into_os_string()]);
     let mut plant = common(Proc::Plant);
-    plant.extend(["--cpu".into(), plant_cpu.to_string().into()]);
+    if pin {
+        plant.extend(["--cpu".into(), plant_cpu.to_string().into()]);
+    }
     plant.extend(["--out".into(), out.clone().into_os_string()]);
     if r.value(Proc::Plant, "progress-s").is_none() {
         let long = cycles == 0 || cycles as f64 * period_ms > 10_000.0;
@@ -313,6 +326,7 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
         cyclictest,
         dma_off,
         check_only: m.get_flag("check"),
+        side,
     })
 }
 
@@ -553,6 +567,39 @@ fn run_cyclictest(p: &Plan, loops: u64, when: &str) {
     }
 }
 
+/// `--side`: only one process, its stderr the launcher's, held by pidfd; a signal is passed
+/// on (SIGTERM) and the launcher exits with the process's status; the domain is cleaned after.
+fn run_side(p: &Plan, side: Proc, bin: &Path) -> Result<Status> {
+    let _clean = CleanDomain(p.domain.clone());
+    let signals = StopSignals::install()?;
+    let me = std::process::id().to_string();
+    let (prog, sub, args): (&str, &[&str], &[OsString]) = match side {
+        Proc::Plant => ("plant-proc", &[], &p.plant),
+        Proc::Controller => ("controller-proc", &["run"], &p.controller),
+    };
+    let child = Command::new(bin.join(prog))
+        .args(sub)
+        .args(args)
+        .env(runtime::transport::signals::LAUNCHER_PID_ENV, &me)
+        .stdin(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {prog}"))?;
+    let mut h = Held::new(child)?;
+    while h.alive() {
+        let mut fds = signals.fds();
+        fds.push(h.fd.as_raw_fd());
+        for i in wait_any(&fds, None) {
+            if i < 3 {
+                let _ = signals.take(i);
+                h.term();
+            } else {
+                h.reap();
+            }
+        }
+    }
+    Ok(h.code().clamp(0, 255) as u8)
+}
+
 /// Runs the pair as planned; returns the launcher's exit status.
 pub fn run(p: Plan, argv: &[OsString]) -> Result<Status> {
     let bin = bin_dir();
@@ -577,14 +624,24 @@ pub fn run(p: Plan, argv: &[OsString]) -> Result<Status> {
             .with_context(|| format!("starting {}", bin.join(prog).display()))?;
         Ok(s.success())
     };
-    if !check("controller-proc", &["run"], &p.controller)? || !check("plant-proc", &[], &p.plant)? {
+    let want = |q: Proc| p.side.is_none_or(|s| s == q);
+    if want(Proc::Controller) && !check("controller-proc", &["run"], &p.controller)? {
+        return Ok(2);
+    }
+    if want(Proc::Plant) && !check("plant-proc", &[], &p.plant)? {
         return Ok(2);
     }
     if p.check_only {
-        say!("check: both processes accept their flags");
+        match p.side {
+            Some(q) => say!("check: {} accepts its flags", q.program()),
+            None => say!("check: both processes accept their flags"),
+        }
         return Ok(0);
     }
     std::fs::create_dir_all(&p.out).with_context(|| format!("creating {}", p.out.display()))?;
+    if let Some(side) = p.side {
+        return run_side(&p, side, &bin);
+    }
     let mut cmdline = String::new();
     for a in argv {
         cmdline.push_str(&a.to_string_lossy());
