@@ -18,7 +18,10 @@ pub const PROGRAMS: [&str; 5] = [
 pub fn command_of(bin: &'static str, own: Command) -> Command {
     let cmd = match bin {
         "plant-proc" => plant_proc::app::Cli::command(),
-        "controller-proc" => controller_proc::cli::Cli::command(),
+        // its `replay` runs `pendulum replay`: complete that one's flags
+        "controller-proc" => controller_proc::cli::Cli::command().mut_subcommand("replay", |_| {
+            <crate::replay::ReplayCmd as clap::Args>::augment_args(Command::new("replay"))
+        }),
         "pendulum-observe" => observer::Cli::command(),
         "pendulum-analyze" => analysis::cli::Cli::command(),
         _ => own,

@@ -6,4 +6,5 @@
 pub mod completions;
 pub mod flags;
 pub mod launch;
+pub mod replay;
 pub mod tools;

@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use clap::{Args, Command, FromArgMatches};
 use launcher::flags::{Routes, run_command};
+use launcher::replay::ReplayCmd;
 use launcher::tools::{CompareArgs, PairsArgs, SoakArgs};
 
 /// `pendulum`'s own command, for its completion script.
@@ -19,6 +20,7 @@ fn cmd_for_completion(routes: &Routes) -> Command {
         .subcommand(CompareArgs::augment_args(Command::new("compare")))
         .subcommand(SoakArgs::augment_args(Command::new("soak")))
         .subcommand(PairsArgs::augment_args(Command::new("pairs")))
+        .subcommand(ReplayCmd::augment_args(Command::new("replay")))
         .subcommand(Command::new("completions"))
         .subcommand(Command::new("route"))
 }
@@ -42,6 +44,7 @@ fn main() -> ExitCode {
         .subcommand(CompareArgs::augment_args(Command::new("compare")))
         .subcommand(SoakArgs::augment_args(Command::new("soak")))
         .subcommand(PairsArgs::augment_args(Command::new("pairs")))
+        .subcommand(ReplayCmd::augment_args(Command::new("replay")))
         .subcommand(
             Command::new("completions")
                 .about("Print the shell completion script of one of pendulum-rt's programs")
@@ -143,6 +146,7 @@ fn main() -> ExitCode {
         }
         Some(("soak", sm)) => Some(SoakArgs::from_arg_matches(sm).map(launcher::tools::soak)),
         Some(("pairs", sm)) => Some(PairsArgs::from_arg_matches(sm).map(launcher::tools::pairs)),
+        Some(("replay", sm)) => Some(ReplayCmd::from_arg_matches(sm).map(|c| c.run().map(|()| 0))),
         _ => None,
     };
     if let Some(t) = tool {

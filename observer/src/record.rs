@@ -2,7 +2,7 @@
 //!
 //! Polls its [`Tap`] every `--poll-ms` (draining torques, then states, then writing states
 //! before torques, so that every torque finds its state; see
-//! [`runtime::recording::Pairer`]) and closes the open chunk every `--flush-ms`, so the
+//! [`recording::Pairer`]) and closes the open chunk every `--flush-ms`, so the
 //! file on disk is never more than that behind and a SIGKILL loses at most that much. Memory
 //! is one chunk (`--chunk-kib`) plus one index entry per chunk written, whatever the run's
 //! length. A recorder that falls more than [`runtime::transport::BUFFER`] samples behind
@@ -20,8 +20,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail};
 use clap::Args;
+use recording::{Options, RecorderCounters, Writer};
 use runtime::cli::UsageError;
-use runtime::recording::{Options, RecorderCounters, Writer};
 use runtime::transport::{Tap, termination_requested};
 
 use crate::PROGRAM;
@@ -153,7 +153,7 @@ impl RecordCmd {
             &self.out,
             Options {
                 chunk_bytes: self.chunk_kib * 1024,
-                reserve_bytes: runtime::recording::reserve_for_cycles(
+                reserve_bytes: recording::reserve_for_cycles(
                     self.expect_cycles,
                     self.chunk_kib * 1024,
                 ),

@@ -23,8 +23,6 @@ pub mod hist;
 pub mod iox2log;
 pub mod lifecycle;
 pub mod liveness;
-#[cfg(feature = "recording")]
-pub mod recording;
 pub mod report;
 pub mod results;
 pub mod rt;

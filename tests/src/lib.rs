@@ -21,6 +21,14 @@ pub fn binaries() -> &'static (PathBuf, PathBuf) {
                 "plant-proc",
                 "-p",
                 "controller-proc",
+                // the set scripts/run.sh builds (one feature unification for all), with the
+                // launcher that `controller-proc replay` and `completions` run
+                "-p",
+                "observer",
+                "-p",
+                "analysis",
+                "-p",
+                "launcher",
             ])
             .status()
             .expect("running cargo build");

@@ -28,3 +28,65 @@ fn ci_runs_the_readme_test_command_exactly() {
         ".ci/run does not run the README's test command `{cmd}`"
     );
 }
+
+/// The real-time binaries carry the loop and nothing of the offline tools: with every package
+/// that a user builds together (run.sh's set, so that feature unification is the one a run
+/// sees), the dependency trees of `plant-proc` and `controller-proc` hold neither the MCAP
+/// crate nor clap_complete (`cargo tree -e normal`, not a grep of the source). The tools that
+/// need them are `recording` (run.mcap), the recorder and the launcher (`pendulum replay`,
+/// `pendulum completions`).
+#[test]
+fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let o = std::process::Command::new(cargo)
+        .current_dir(workspace_root())
+        .args([
+            "tree",
+            "-e",
+            "normal",
+            "--no-dedupe",
+            "--prefix",
+            "depth",
+            "--format",
+            "{p}",
+        ])
+        .args([
+            "-p",
+            "plant-proc",
+            "-p",
+            "controller-proc",
+            "-p",
+            "observer",
+        ])
+        .args(["-p", "analysis", "-p", "launcher"])
+        .output()
+        .expect("cargo tree");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    // one tree per package: a line with depth 0 starts it
+    let mut trees: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+    let mut root = String::new();
+    for l in text.lines().filter(|l| !l.trim().is_empty()) {
+        let (depth, name) = l.split_at(l.find(|c: char| !c.is_ascii_digit()).unwrap_or(0));
+        let name = name.split_whitespace().next().unwrap_or("").to_string();
+        if depth == "0" {
+            root = name.clone();
+        }
+        trees.entry(root.clone()).or_default().push(name);
+    }
+    for rt in ["plant-proc", "controller-proc"] {
+        let deps = trees
+            .get(rt)
+            .unwrap_or_else(|| panic!("no tree for {rt}: {text}"));
+        assert!(deps.len() > 20, "{rt}: {deps:?}");
+        for banned in ["mcap", "clap_complete", "recording", "plotters"] {
+            assert!(
+                !deps.iter().any(|d| d == banned),
+                "{rt} depends on {banned}"
+            );
+        }
+    }
+    // and the tools do hold them (the check can fail)
+    assert!(trees["launcher"].iter().any(|d| d == "mcap"));
+    assert!(trees["launcher"].iter().any(|d| d == "clap_complete"));
+}

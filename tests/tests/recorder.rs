@@ -60,7 +60,7 @@ fn run_mcap_holds_every_cycle_as_the_trace_and_replays_bit_for_bit() {
     let out = recorded_cgpc_run("rec-all", 100, &[]);
     assert_loop_undisturbed(&out, 100, "with the recorder");
 
-    let r = runtime::recording::read(&out.join("run.mcap")).expect("run.mcap reads");
+    let r = recording::read(&out.join("run.mcap")).expect("run.mcap reads");
     assert!(r.cut.is_none(), "{:?}", r.cut);
     let counters = r.counters().expect("recorder metadata").unwrap();
     assert_eq!(
@@ -99,7 +99,7 @@ fn run_mcap_holds_every_cycle_as_the_trace_and_replays_bit_for_bit() {
         assert!(m.state_to_torque_ns < 20_000_000, "{m:?}");
     }
     // the run's resolved settings ride along as metadata
-    let cfg = &r.metadata[runtime::recording::CONFIG_METADATA];
+    let cfg = &r.metadata[recording::CONFIG_METADATA];
     assert_eq!(
         cfg["plant"],
         std::fs::read_to_string(out.join("config.plant.toml")).unwrap()
@@ -150,7 +150,7 @@ fn a_stopped_recorder_loses_its_own_samples_counted_and_the_loop_none() {
         String::from_utf8_lossy(&ro.stderr)
     );
     assert_loop_undisturbed(&out, 300, "with a stopped recorder");
-    let r = runtime::recording::read(&out.join("run.mcap")).unwrap();
+    let r = recording::read(&out.join("run.mcap")).unwrap();
     let c = r.counters().unwrap().unwrap();
     assert!(
         c.states_lost + c.states_missed_at_start > 0,
@@ -197,7 +197,7 @@ fn a_killed_recorder_never_disturbs_the_loop_and_leaves_a_readable_file() {
         logs(&po, &co)
     );
     assert_loop_undisturbed(&out, 100, "with a killed recorder");
-    let r = runtime::recording::read(&out.join("run.mcap")).unwrap();
+    let r = recording::read(&out.join("run.mcap")).unwrap();
     assert!(r.cut.is_some(), "a killed recorder's file is marked cut");
     // flushed every 100 ms and killed after about 1 s (the pair starts within it)
     assert!(!r.states.is_empty(), "nothing of the first second on disk");

@@ -234,7 +234,7 @@ fn run(law: &str, wake: &str, record: bool) {
     if let Some(rec) = recorder {
         let o = terminate(rec);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let r = runtime::recording::read(&out.join("run.mcap")).unwrap();
+        let r = recording::read(&out.join("run.mcap")).unwrap();
         assert_eq!(
             r.states.len() as u64,
             CYCLES,

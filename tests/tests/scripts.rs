@@ -58,7 +58,7 @@ fn run_sh_runs_both_processes_and_prints_the_report() {
     }
     // the recorder ran by default, subscribed before the loop: every cycle is in run.mcap,
     // with the run's settings as metadata, and its summary line is in run.sh's output
-    let rec = runtime::recording::read(&out.join("run.mcap")).expect("run.mcap");
+    let rec = recording::read(&out.join("run.mcap")).expect("run.mcap");
     assert!(rec.cut.is_none(), "{:?}", rec.cut);
     assert_eq!(rec.states.len(), 20);
     let c = rec.counters().unwrap().unwrap();

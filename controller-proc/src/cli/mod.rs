@@ -3,12 +3,11 @@
 
 pub mod clean_cmd;
 pub mod design_cmd;
-pub mod replay_cmd;
 pub mod report_cmd;
 pub mod run_cmd;
 pub mod simulate_cmd;
 
-use clap::{CommandFactory, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
 /// The controller of pendulum-rt: designs the paper's GPC and predictive-PID laws, simulates
 /// them offline, and runs them against `plant-proc` over iceoryx2 shared memory.
@@ -35,17 +34,47 @@ pub enum Command {
     /// Merge plant.json and controller.json of a run into report.json and report.txt.
     Report(report_cmd::ReportCmd),
     /// Feed a run's recorded measurements into a law open-loop: recorded and replayed torque
-    /// and the step cost per cycle.
-    Replay(replay_cmd::ReplayCmd),
+    /// and the step cost per cycle. Runs `pendulum replay` (the launcher, beside this binary)
+    /// with the same flags: see `pendulum replay --help`. The MCAP reader lives there, not in
+    /// this real-time binary.
+    #[command(disable_help_flag = true)]
+    Replay {
+        /// The flags of `pendulum replay`.
+        #[arg(num_args = 0.., trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
     /// Remove the files a domain's runs left behind (refused while a process of it is alive);
     /// --dead: every domain whose processes are all dead.
     Clean(clean_cmd::CleanCmd),
     /// Print the shell completion script of controller-proc (e.g. `controller-proc completions
-    /// bash > ~/.local/share/bash-completion/completions/controller-proc`).
+    /// bash > ~/.local/share/bash-completion/completions/controller-proc`). Runs `pendulum
+    /// completions SHELL --bin controller-proc` (the launcher, beside this binary).
     Completions {
-        /// The shell: bash, zsh, fish, elvish or powershell.
-        shell: clap_complete::Shell,
+        /// The shell.
+        #[arg(value_parser = ["bash", "zsh", "fish", "elvish", "powershell"])]
+        shell: String,
     },
+}
+
+/// Replaces this process by `pendulum SUB ARGS` (the launcher, in this binary's directory):
+/// the offline tools that need crates the real-time binary does not carry (the MCAP reader,
+/// clap_complete) live there. Returns only on failure.
+fn exec_launcher(sub: &[std::ffi::OsString], args: &[std::ffi::OsString]) -> anyhow::Result<()> {
+    use std::os::unix::process::CommandExt as _;
+    let dir = std::env::current_exe()?
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default();
+    let launcher = dir.join("pendulum");
+    let err = std::process::Command::new(&launcher)
+        .args(sub)
+        .args(args)
+        .exec();
+    anyhow::bail!(
+        "running {} failed ({err}): this subcommand is the launcher's (build it: cargo build \
+         --release -p launcher)",
+        launcher.display()
+    )
 }
 
 /// Carries out the subcommand of `cli`.
@@ -55,22 +84,16 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate(c) => c.run(),
         Command::Run(c) => c.run(),
         Command::Report(c) => c.run(),
-        Command::Replay(c) => c.run(),
+        Command::Replay { args } => exec_launcher(&["replay".into()], &args),
         Command::Clean(c) => c.run(),
-        Command::Completions { shell } => {
-            let mut buf = Vec::new();
-            let mut cmd = runtime::cli::harden(Cli::command());
-            clap_complete::generate(shell, &mut cmd, "controller-proc", &mut buf);
-            let text = String::from_utf8_lossy(&buf);
-            let text = match shell {
-                clap_complete::Shell::Bash => {
-                    runtime::cli::mend_bash_completion(&text, "controller-proc")
-                }
-                _ => text.into_owned(),
-            };
-            use std::io::Write as _;
-            std::io::stdout().write_all(text.as_bytes())?;
-            Ok(())
-        }
+        Command::Completions { shell } => exec_launcher(
+            &[
+                "completions".into(),
+                shell.into(),
+                "--bin".into(),
+                "controller-proc".into(),
+            ],
+            &[],
+        ),
     }
 }

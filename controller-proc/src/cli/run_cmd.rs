@@ -17,9 +17,9 @@ use runtime::report::{
 #[derive(Debug, Args)]
 pub struct RunCmd {
     #[command(flatten)]
-    pub(crate) law: LawFlags,
+    pub law: LawFlags,
     #[command(flatten)]
-    pub(crate) design: DesignFlags,
+    pub design: DesignFlags,
     #[command(flatten)]
     scenario: ScenarioFlags,
     #[command(flatten)]

@@ -3,7 +3,7 @@
 //! terminal and no shared memory: tested with synthetic samples.
 
 use common::wire::{FLAG_REFUSAL, StateSample, TorqueSample};
-use runtime::recording::{Pairer, RecorderCounters, StateMsg};
+use recording::{Pairer, RecorderCounters, StateMsg};
 
 use super::store::{Series, Summary, envelope, summarize};
 
@@ -107,7 +107,7 @@ impl Model {
     }
 
     /// A state sample (feed a poll's states before its torques; see
-    /// [`runtime::recording::Pairer`]).
+    /// [`recording::Pairer`]).
     pub fn state(&mut self, s: &StateSample) {
         let Some(m) = self.pairer.state(s) else {
             return; // a rehearsal (counted)

@@ -1,5 +1,6 @@
 //! `run.mcap`: a run's sample streams in MCAP, the recording format of ROS 2 bags, Foxglove
-//! and PlotJuggler (feature `recording`).
+//! and PlotJuggler. A crate of its own, above `runtime`: the recorder, the replay and the
+//! tests use it; the real-time binaries do not depend on it (no MCAP code in them).
 //!
 //! # Layout
 //!

@@ -20,7 +20,7 @@ pub struct Options {
     /// Target size of one chunk (bytes, uncompressed): the writer's memory for messages.
     pub chunk_bytes: u64,
     /// Disk space reserved for the file when it is created (bytes, `fallocate` with
-    /// `FALLOC_FL_KEEP_SIZE`, see [`crate::results`]); what is not used is returned at
+    /// `FALLOC_FL_KEEP_SIZE`, see [`runtime::results`]); what is not used is returned at
     /// [`Writer::finish`]. 0: nothing reserved. [`reserve_for_cycles`] computes it.
     pub reserve_bytes: u64,
 }
@@ -94,9 +94,9 @@ impl Writer {
         let mut reserved = None;
         if opts.reserve_bytes > 0 {
             let kib = opts.reserve_bytes.div_ceil(1024);
-            let free = crate::results::free_bytes(path.parent().unwrap_or(Path::new(".")))
+            let free = runtime::results::free_bytes(path.parent().unwrap_or(Path::new(".")))
                 .map_or("unknown".into(), |b| format!("{} KiB", b / 1024));
-            match crate::results::reserve_file(&f, opts.reserve_bytes) {
+            match runtime::results::reserve_file(&f, opts.reserve_bytes) {
                 Ok(true) => {
                     reserved = Some((
                         f.try_clone()
@@ -108,7 +108,7 @@ impl Writer {
                 Err(e) => {
                     drop(f);
                     let _ = std::fs::remove_file(path);
-                    anyhow::bail!(crate::cli::UsageError(format!(
+                    anyhow::bail!(runtime::cli::UsageError(format!(
                         "--out {}: the recording needs up to {kib} KiB and the file system has {free} free ({e}): free some space, choose another --out, or run without the recorder (--no-record)",
                         path.display()
                     )));
@@ -134,7 +134,7 @@ impl Writer {
         let torque_ch = channel("pendulum.Torque", TORQUE_SCHEMA, TORQUE_TOPIC)?;
         let timing_ch = channel("pendulum.Timing", TIMING_SCHEMA, TIMING_TOPIC)?;
         let offset_ns =
-            i128::from(crate::clock::realtime_ns()) - i128::from(crate::clock::now_ns());
+            i128::from(runtime::clock::realtime_ns()) - i128::from(runtime::clock::now_ns());
         Ok(Self {
             w,
             path: path.to_path_buf(),
@@ -231,7 +231,7 @@ impl Writer {
         self.w.finish().map_err(err)?;
         if let Some((f, reserved)) = &self.reserved {
             let used = f.metadata().map_or(*reserved, |m| m.len());
-            crate::results::release_unused(f, used, *reserved);
+            runtime::results::release_unused(f, used, *reserved);
         }
         Ok(self.counters())
     }

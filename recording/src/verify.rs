@@ -254,8 +254,8 @@ mod tests {
 
     use common::wire::{StateSample, TorqueSample, WIRE_VERSION};
 
-    use super::super::{Options, ReadOptions, Writer, read, read_with};
     use super::*;
+    use crate::{Options, ReadOptions, Writer, read, read_with};
 
     const CYCLES: u64 = 200;
 

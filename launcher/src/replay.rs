@@ -1,4 +1,4 @@
-//! `controller-proc replay`: the recorded measurements of a run fed into a law open-loop.
+//! `pendulum replay` (also `controller-proc replay`, which runs it): the recorded measurements of a run fed into a law open-loop.
 //!
 //! Reads the run's `controller.json` (its `cmdline`: the recorded design, law and limits),
 //! builds the law as the run did (or `--law L` with the same design), and steps it once per
@@ -35,7 +35,7 @@ use common::{LawKind, Measurement, laws};
 use runtime::cli::UsageError;
 use runtime::report::ControllerReport;
 
-use crate::cli::run_cmd::RunCmd;
+use controller_proc::cli::run_cmd::RunCmd;
 
 /// Flags of `replay`.
 #[derive(Debug, Args)]
@@ -119,11 +119,12 @@ fn read_mcap(path: &std::path::Path, verify: bool) -> Result<Vec<Row>> {
             path.display()
         );
     }
-    let rec = runtime::recording::read_with(path, runtime::recording::ReadOptions { verify })
-        .map_err(|e| match e.downcast::<runtime::recording::Damaged>() {
+    let rec = recording::read_with(path, recording::ReadOptions { verify }).map_err(|e| {
+        match e.downcast::<recording::Damaged>() {
             Ok(d) => UsageError(format!("{d} (--no-verify replays it unchecked)")).into(),
             Err(e) => e,
-        })?;
+        }
+    })?;
     if let Some(why) = &rec.cut {
         bail!(
             "{}: {why}; a replay needs the whole recording (--from trace reads trace.csv)",
@@ -147,7 +148,7 @@ fn read_mcap(path: &std::path::Path, verify: bool) -> Result<Vec<Row>> {
             );
         }
     }
-    let states: std::collections::HashMap<(u64, u64), &runtime::recording::StateMsg> = rec
+    let states: std::collections::HashMap<(u64, u64), &recording::StateMsg> = rec
         .states
         .iter()
         .map(|s| ((s.incarnation, s.seq), s))
@@ -211,17 +212,14 @@ impl ReplayCmd {
             x: [0.0, 0.0],
         });
         law.reset();
-        let mcap = self.run.join(runtime::recording::FILE_NAME);
+        let mcap = self.run.join(recording::FILE_NAME);
         let use_mcap = match self.from {
             Source::Mcap => true,
             Source::Trace => false,
             Source::Auto => mcap.exists(),
         };
         let (rows, source) = if use_mcap {
-            (
-                read_mcap(&mcap, !self.no_verify)?,
-                runtime::recording::FILE_NAME,
-            )
+            (read_mcap(&mcap, !self.no_verify)?, recording::FILE_NAME)
         } else {
             (read_trace(&self.run.join("trace.csv"))?, "trace.csv")
         };
