@@ -430,8 +430,8 @@ pub fn run(cli: Cli) -> Result<bool> {
         supervisor: SupervisorReport {
             controller_losses: c.controller_losses,
             takeovers: c.takeovers,
-            takeover_torque_step_max: lp.takeover_step_max,
-            loss_detect_ms_max: lp.loss_detect_ns_max as f64 / 1e6,
+            takeover_torque_step_max: lp.supervisor_counts().takeover_step_max,
+            loss_detect_ms_max: lp.supervisor_counts().loss_detect_ns_max as f64 / 1e6,
             safe_state_cycles: c.safe_state_cycles,
             saturated_cycles: c.saturated_cycles,
             torque_limit: cfg.torque_limit,

@@ -49,6 +49,11 @@
 //! sequence numbers are not lost torques either). The loss timer restarts at the re-phase: the
 //! silence was the plant's own. The schedule itself is never shifted.
 
+//! Every decision of the supervision (the loss, the safe state, the takeover, the clamp) is
+//! made by the pure [`common::supervision::Supervisor`], which the loop steps once per cycle
+//! and which is unit-tested on its own, table by table; `tests/tests/faults.rs` checks the
+//! same behaviour through real processes.
+
 pub mod app;
 pub mod probe;
 
@@ -111,6 +116,7 @@ impl OnLoss {
 }
 
 pub use common::supervision::{LossCause, SupervisorEvent};
+use common::supervision::{LossPolicy, MissPolicy, Supervisor, SupervisorConfig};
 
 /// Event kinds on the [`EventRing`].
 pub mod event_kind {
@@ -326,24 +332,17 @@ pub struct PlantLoop {
     progress: Arc<Progress>,
     t0: u64,
     prev_wake: Option<u64>,
-    last_u: f64,
     last_r: f64,
     /// The controller being served: (incarnation, next expected torque seq, the watch's count
     /// of ended controller processes when it started).
     ctrl: Option<(u64, u64, u64)>,
     peer: Option<Arc<runtime::liveness::PeerEvents>>,
-    /// Since which cycle the controller is lost, and the torque applied then.
-    lost: Option<(u64, f64)>,
-    last_accept_ns: u64,
-    refused: bool,
-    switched: bool,
+    /// The supervisor (pure, [`common::supervision::Supervisor`]): the loss decision, the
+    /// safe state, takeovers and the clamp.
+    sup: Supervisor,
     /// Supervision events of the run (preallocated to [`MAX_EVENTS`]).
     pub events: Vec<SupervisorEvent>,
     ring: Arc<EventRing>,
-    /// Largest |takeover torque step|, N·m.
-    pub takeover_step_max: f64,
-    /// Largest time from the last accepted torque to a loss declaration, ns.
-    pub loss_detect_ns_max: u64,
 }
 
 impl PlantLoop {
@@ -368,6 +367,24 @@ impl PlantLoop {
             round_trip: Hist::for_run(round_trip, cap, p)?,
         };
         let plant = Plant::new(cfg.plant, cfg.kind, cfg.x0);
+        let sup = Supervisor::new(
+            SupervisorConfig {
+                period_ns: p,
+                loss_ns: cfg.controller_loss_ns,
+                on_miss: match cfg.safe_torque {
+                    SafeTorque::Hold => MissPolicy::Hold,
+                    SafeTorque::Zero => MissPolicy::Zero,
+                },
+                on_loss: match cfg.on_loss {
+                    OnLoss::Zero => LossPolicy::Zero,
+                    OnLoss::Hold => LossPolicy::Hold,
+                    OnLoss::Ramp => LossPolicy::Ramp,
+                },
+                ramp_ns: cfg.ramp_ns,
+                torque_limit: cfg.torque_limit,
+            },
+            0,
+        );
         Ok(Self {
             cfg,
             ports,
@@ -378,18 +395,12 @@ impl PlantLoop {
             progress,
             t0: 0,
             prev_wake: None,
-            last_u: 0.0,
             last_r: 0.0,
             ctrl: None,
             peer: None,
-            lost: None,
-            last_accept_ns: 0,
-            refused: false,
-            switched: false,
+            sup,
             events: Vec::with_capacity(MAX_EVENTS),
             ring,
-            takeover_step_max: 0.0,
-            loss_detect_ns_max: 0,
         })
     }
 
@@ -401,7 +412,7 @@ impl PlantLoop {
     /// Fixes the absolute start time t0 (cycle k is due at t0 + k·P).
     pub fn start_at(&mut self, t0_ns: u64) -> Result<()> {
         self.t0 = t0_ns;
-        self.last_accept_ns = t0_ns;
+        self.sup.start_at(t0_ns);
         Ok(self.ports.prepare_publish()?)
     }
 
@@ -412,7 +423,12 @@ impl PlantLoop {
 
     /// True while the controller is lost (the run ends with exit status 3 if it still is).
     pub fn controller_lost(&self) -> bool {
-        self.lost.is_some()
+        self.sup.is_lost()
+    }
+
+    /// What the supervisor counted (takeover steps, loss detection times, …).
+    pub fn supervisor_counts(&self) -> common::supervision::SupervisorCounts {
+        self.sup.counts
     }
 
     fn event(&mut self, e: SupervisorEvent) {
@@ -495,7 +511,7 @@ impl PlantLoop {
         if skipped > 0 {
             // the silence was the plant's own: the controller's loss timer restarts, and its
             // next torque answers the state published now
-            self.last_accept_ns = self.last_accept_ns.max(wake);
+            self.sup.plant_was_silent_until(wake);
             if let Some((inc, expected, e0)) = self.ctrl {
                 self.ctrl = Some((inc, expected.max(k), e0));
             }
@@ -522,10 +538,10 @@ impl PlantLoop {
             theta_dot: x[1],
             y,
             omega0: params.omega0,
-            u_applied: self.last_u,
+            u_applied: self.sup.last_u(),
             model: params.model.code(),
             layout_version: WIRE_VERSION,
-            flags: if self.lost.is_some() {
+            flags: if self.sup.is_lost() {
                 common::wire::FLAG_CONTROLLER_LOST
             } else {
                 0
@@ -540,7 +556,7 @@ impl PlantLoop {
             Waited::Stop => return Ok(CycleEnd::Stop),
         };
 
-        let (u, rec_r, du, sweeps, limit, miss, saturated) = match answer {
+        let (applied, rec_r, du, sweeps, limit) = match answer {
             Some((t, recv)) => {
                 self.hists
                     .torque_latency
@@ -549,83 +565,40 @@ impl PlantLoop {
                     .round_trip
                     .record(recv.saturating_sub(state.publish_ns));
                 self.last_r = t.r;
-                self.last_accept_ns = recv;
-                let (u, clamped) = common::sim::saturate(t.u, self.cfg.torque_limit);
-                if clamped {
-                    self.counters.saturated_cycles += 1;
-                }
-                if self.lost.take().is_some() || std::mem::take(&mut self.switched) {
-                    let step = (u - self.last_u).abs();
-                    self.counters.takeovers += 1;
-                    self.takeover_step_max = self.takeover_step_max.max(step);
-                    self.event(SupervisorEvent::Takeover {
-                        k,
-                        t_ns: recv,
-                        step,
-                        incarnation: t.incarnation,
-                    });
-                }
+                let a = self.sup.accept(k, t.u, recv, t.incarnation);
+                let du = if a.saturated { a.u - a.prev_u } else { t.du };
                 (
-                    u,
+                    a,
                     t.r,
-                    if clamped { u - self.last_u } else { t.du },
+                    du,
                     t.qp_sweeps,
                     t.flags & common::wire::FLAG_QP_LIMIT_HIT != 0,
-                    false,
-                    clamped,
                 )
             }
             None => {
-                let now = now_ns();
-                if self.lost.is_none() {
-                    let since = now.saturating_sub(self.last_accept_ns);
-                    let cause = if self.refused {
-                        Some(LossCause::Refused)
-                    } else if self.ctrl.is_some() && !self.ports.peer_publishing() {
-                        Some(LossCause::Gone)
-                    } else if since >= self.cfg.controller_loss_ns {
-                        Some(LossCause::Timeout)
-                    } else {
-                        None
-                    };
-                    if let Some(cause) = cause {
-                        self.lost = Some((k, self.last_u));
-                        self.counters.controller_losses += 1;
-                        self.loss_detect_ns_max = self.loss_detect_ns_max.max(since);
-                        self.event(SupervisorEvent::Loss {
-                            k,
-                            t_ns: now,
-                            cause,
-                            since_accept_ns: since,
-                        });
-                    }
+                let (ports, serving) = (&self.ports, self.ctrl.is_some());
+                let a = self
+                    .sup
+                    .miss(k, now_ns(), || serving && !ports.peer_publishing());
+                if a.miss {
+                    self.progress.misses.fetch_add(1, Ordering::Relaxed);
                 }
                 // `miss` in the trace is a missed deadline only (counted in deadline_misses);
                 // a cycle of the safe state (the controller lost) is a `lost` row instead
-                let missed = self.lost.is_none();
-                let u = if let Some((k_lost, u0)) = self.lost {
-                    self.counters.safe_state_cycles += 1;
-                    match self.cfg.on_loss {
-                        OnLoss::Zero => 0.0,
-                        OnLoss::Hold => u0,
-                        OnLoss::Ramp => {
-                            let t = (k - k_lost) as f64 * p as f64;
-                            let left = 1.0 - t / self.cfg.ramp_ns.max(1) as f64;
-                            u0 * left.max(0.0)
-                        }
-                    }
-                } else {
-                    self.counters.deadline_misses += 1;
-                    self.counters.safe_torque_cycles += 1;
-                    self.progress.misses.fetch_add(1, Ordering::Relaxed);
-                    match self.cfg.safe_torque {
-                        SafeTorque::Hold => self.last_u,
-                        SafeTorque::Zero => 0.0,
-                    }
-                };
-                (u, self.last_r, u - self.last_u, 0, false, missed, false)
+                (a, self.last_r, a.u - a.prev_u, 0, false)
             }
         };
+        if let Some(e) = applied.event {
+            self.event(e);
+        }
+        let c = self.sup.counts;
+        self.counters.controller_losses = c.controller_losses;
+        self.counters.takeovers = c.takeovers;
+        self.counters.safe_state_cycles = c.safe_state_cycles;
+        self.counters.deadline_misses = c.deadline_misses;
+        self.counters.safe_torque_cycles = c.safe_torque_cycles;
+        self.counters.saturated_cycles = c.saturated_cycles;
+        let u = applied.u;
         let row = TraceRow {
             rec: Record {
                 k,
@@ -639,9 +612,9 @@ impl PlantLoop {
                 qp_sweeps: sweeps,
                 qp_limit_hit: limit,
             },
-            miss,
-            lost: self.lost.is_some(),
-            saturated,
+            miss: applied.miss,
+            lost: applied.lost,
+            saturated: applied.saturated,
             skipped: false,
         };
         if self.trace.len() < self.trace.capacity() {
@@ -649,7 +622,6 @@ impl PlantLoop {
         } else {
             self.counters.trace_rows_dropped += 1;
         }
-        self.last_u = u;
         self.plant.advance(u);
         // loan the next state sample now, while idle, so the next publish only writes and sends
         self.ports.prepare_publish()?;
@@ -669,7 +641,8 @@ impl PlantLoop {
     /// allocation), counted in `cycles` and `skipped_periods`. No state is published.
     fn skip_periods(&mut self, k: u64, n: u64) {
         let ts = self.plant.params().ts;
-        let u = self.last_u;
+        let u = self.sup.last_u();
+        let lost = self.sup.is_lost();
         for j in k..k + n {
             let x = self.plant.state();
             let row = TraceRow {
@@ -686,7 +659,7 @@ impl PlantLoop {
                     qp_limit_hit: false,
                 },
                 miss: false,
-                lost: self.lost.is_some(),
+                lost,
                 saturated: false,
                 skipped: true,
             };
@@ -718,7 +691,7 @@ impl PlantLoop {
             theta_dot: x[1],
             y: self.plant.output(),
             omega0: params.omega0,
-            u_applied: self.last_u,
+            u_applied: self.sup.last_u(),
             model: params.model.code(),
             layout_version: WIRE_VERSION,
             flags: common::wire::FLAG_REHEARSAL,
@@ -770,8 +743,7 @@ impl PlantLoop {
         }
         if t.flags & FLAG_REFUSAL != 0 {
             self.counters.refusals += 1;
-            if !self.refused {
-                self.refused = true;
+            if self.sup.refused() {
                 self.event(SupervisorEvent::Refusal {
                     k,
                     reason: t.refusal,
@@ -805,13 +777,12 @@ impl PlantLoop {
             Some((_, _, e0)) => {
                 // another controller: a takeover once ours is lost or its process has ended,
                 // else a foreign torque
-                if self.lost.is_none() && ends == e0 {
+                if !self.sup.is_lost() && ends == e0 {
                     self.reject(Rejection::Incarnation);
                     return Verdict::Ignored;
                 }
-                self.switched = self.lost.is_none();
+                self.sup.switch_controller();
                 self.ctrl = Some((t.incarnation, t.seq + 1, ends));
-                self.refused = false;
             }
             None => self.ctrl = Some((t.incarnation, t.seq + 1, ends)),
         }

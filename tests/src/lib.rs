@@ -209,28 +209,11 @@ pub fn controller(args: &[&str]) -> Output {
         .expect("run controller-proc")
 }
 
-/// Parses a CSV with a header into (header, rows of f64).
+/// Parses a CSV with a header into (header, rows of f64), with the project's one reader of
+/// trace.csv ([`runtime::trace::Table`]); a malformed file fails the test with its line.
 pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let mut lines = text
-        .lines()
-        .filter(|l| !l.starts_with('#') && !l.is_empty());
-    let header: Vec<String> = lines
-        .next()
-        .expect("header")
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| {
-            l.split(',')
-                .map(|v| {
-                    v.parse::<f64>()
-                        .unwrap_or_else(|_| panic!("bad number {v:?} in {l:?}"))
-                })
-                .collect()
-        })
-        .collect();
-    (header, rows)
+    let t = runtime::trace::Table::parse(text, "trace.csv").unwrap_or_else(|e| panic!("{e:#}"));
+    (t.header, t.rows)
 }
 
 /// Reads and parses a JSON file.
