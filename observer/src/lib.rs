@@ -1,14 +1,16 @@
 //! Tools that watch a running pair without being part of it: `pendulum-observe record`
 //! writes the run's sample streams to MCAP ([`record`]), `pendulum-observe monitor` shows
-//! them live in the terminal ([`monitor`]).
+//! them live in the terminal ([`monitor`]), `pendulum-observe serve` serves them live over
+//! the Foxglove WebSocket protocol ([`serve`]).
 //!
-//! Both attach to the domain as a [`runtime::transport::Tap`]: one more subscriber on each
+//! All three attach to the domain as a [`runtime::transport::Tap`]: one more subscriber on each
 //! sample service, with no publisher, notifier or listener, so they cannot write into the loop
 //! or wake it, and a slow or killed one never blocks it (safe overflow). They run SCHED_OTHER
 //! on any CPU and poll.
 
 pub mod monitor;
 pub mod record;
+pub mod serve;
 
 use clap::{Parser, Subcommand};
 
@@ -17,7 +19,7 @@ pub const PROGRAM: &str = "pendulum-observe";
 
 /// `pendulum-observe`: watch a running plant/controller pair.
 #[derive(Debug, Parser)]
-#[command(name = PROGRAM, version, about, long_about = None, after_help = "Examples:\n  pendulum-observe monitor --domain d1\n  pendulum-observe record --domain d1 --out runs/x/run.mcap\n  pendulum-observe monitor --help")]
+#[command(name = PROGRAM, version, about, long_about = None, after_help = "Examples:\n  pendulum-observe monitor --domain d1\n  pendulum-observe record --domain d1 --out runs/x/run.mcap\n  pendulum-observe serve --domain d1            # then Foxglove: ws://127.0.0.1:8765\n  pendulum-observe monitor --help")]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -34,6 +36,11 @@ pub enum Command {
     /// the last seconds (q, Esc or Ctrl-C leaves). Read-only: attaching (and leaving) costs
     /// each of the two publishers one connection update on its next send, nothing more.
     Monitor(monitor::MonitorCmd),
+    /// Serve a domain's streams live over the Foxglove WebSocket protocol (Foxglove,
+    /// Lichtblick: open ws://127.0.0.1:8765): the three channels of run.mcap with their
+    /// schemas, on the loopback address unless --host says otherwise. Read-only: clients can
+    /// only subscribe; a slow or stalled client loses its oldest messages, the loop nothing.
+    Serve(serve::ServeCmd),
 }
 
 impl Command {
@@ -42,6 +49,7 @@ impl Command {
         match self {
             Self::Record(c) => c.run(),
             Self::Monitor(c) => c.run(),
+            Self::Serve(c) => c.run(),
         }
     }
 }

@@ -66,6 +66,10 @@ pub struct RecordCmd {
     /// line (exit 2). 0: only the fixed part is reserved.
     #[arg(long, default_value_t = 0)]
     pub expect_cycles: u64,
+    /// Store the chunks uncompressed (by default each chunk is zstd-compressed as it is
+    /// closed, in the recorder's own process, never in the loop's).
+    #[arg(long)]
+    pub no_compress: bool,
 }
 
 /// One line on stderr that never panics (`eprintln!` panics when stderr cannot be written,
@@ -157,6 +161,7 @@ impl RecordCmd {
                     self.expect_cycles,
                     self.chunk_kib * 1024,
                 ),
+                compress: !self.no_compress,
             },
         )?;
         w.flush()?;

@@ -46,7 +46,9 @@ mod verify;
 mod write;
 
 pub use counters::RecorderCounters;
-pub use msgs::{STATE_SCHEMA, StateMsg, TIMING_SCHEMA, TORQUE_SCHEMA, TimingMsg, TorqueMsg};
+pub use msgs::{
+    CHANNELS, Channel, MESSAGE_VERSION, Stamp, StateMsg, TimingMsg, TorqueMsg, upgrade_v1,
+};
 pub use pair::Pairer;
 pub use read::{ReadOptions, Recording, read, read_with};
 pub use verify::{Checked, Damaged, Problem};
@@ -60,6 +62,9 @@ pub const TORQUE_TOPIC: &str = "/pendulum/torque";
 pub const TIMING_TOPIC: &str = "/pendulum/timing";
 /// Name of the metadata record with the run's settings.
 pub const CONFIG_METADATA: &str = "pendulum.config";
+/// Name of the metadata record with the recording's format: key `message_version`
+/// ([`MESSAGE_VERSION`]), written first in the data section. A file without it is version 1.
+pub const RECORDING_METADATA: &str = "pendulum.recording";
 /// Name of the metadata record with the recorder's counters.
 pub const RECORDER_METADATA: &str = "pendulum.recorder";
 /// File name of the recording in a run directory.

@@ -76,6 +76,24 @@ impl Default for ReadOptions {
 }
 
 impl Recording {
+    /// The version of the messages' encoding ([`super::MESSAGE_VERSION`]): the
+    /// `pendulum.recording` metadata's `message_version`, 1 for a file without that record
+    /// (written before it existed). An unknown version is an error.
+    pub fn message_version(&self) -> Result<u32> {
+        let Some(m) = self.metadata.get(super::RECORDING_METADATA) else {
+            return Ok(1);
+        };
+        let v = m.get("message_version").map(String::as_str).unwrap_or("");
+        match v.parse::<u32>() {
+            Ok(n) if (1..=super::MESSAGE_VERSION).contains(&n) => Ok(n),
+            _ => bail!(
+                "message_version {v:?} of its {} metadata is not one this build reads (1 to {})",
+                super::RECORDING_METADATA,
+                super::MESSAGE_VERSION
+            ),
+        }
+    }
+
     /// The recorder's counters (absent from a cut file).
     pub fn counters(&self) -> Option<Result<RecorderCounters>> {
         self.metadata
@@ -86,11 +104,18 @@ impl Recording {
 
 fn decode<T: serde::de::DeserializeOwned>(
     path: &Path,
+    version: u32,
     topic: &str,
     seq: u32,
     data: &[u8],
 ) -> Result<T> {
-    serde_json::from_slice(data).with_context(|| {
+    let typed = if version == 1 {
+        serde_json::from_slice(data)
+            .and_then(|v| serde_json::from_value(super::msgs::upgrade_v1(topic, v)))
+    } else {
+        serde_json::from_slice(data)
+    };
+    typed.with_context(|| {
         format!(
             "{}: message {seq} on {topic} is not a valid {topic} message",
             path.display()
@@ -148,27 +173,6 @@ pub fn read_with(path: &Path, opts: ReadOptions) -> Result<Recording> {
         Ok(())
     };
     let opts = enumset::enum_set!(mcap::read::Options::IgnoreEndMagic);
-    let stream = mcap::MessageStream::new_with_options(&bytes, opts)
-        .map_err(|e| anyhow::anyhow!("{}: not an MCAP file: {e}", path.display()))?;
-    for m in stream {
-        let m = match m {
-            Ok(m) => m,
-            Err(e) => {
-                stream_error(&mut rec, e)?;
-                break;
-            }
-        };
-        let topic = m.channel.topic.as_str();
-        match topic {
-            STATE_TOPIC => rec.states.push(decode(path, topic, m.sequence, &m.data)?),
-            TORQUE_TOPIC => rec.torques.push(decode(path, topic, m.sequence, &m.data)?),
-            TIMING_TOPIC => rec.timings.push(decode(path, topic, m.sequence, &m.data)?),
-            other => bail!(
-                "{}: unknown topic {other:?} (not a pendulum-rt recording?)",
-                path.display()
-            ),
-        }
-    }
     for r in mcap::read::LinearReader::new_with_options(&bytes, opts)
         .map_err(|e| anyhow::anyhow!("{}: not an MCAP file: {e}", path.display()))?
     {
@@ -183,6 +187,36 @@ pub fn read_with(path: &Path, opts: ReadOptions) -> Result<Recording> {
                 stream_error(&mut rec, e)?;
                 break;
             }
+        }
+    }
+    let version = rec
+        .message_version()
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let stream = mcap::MessageStream::new_with_options(&bytes, opts)
+        .map_err(|e| anyhow::anyhow!("{}: not an MCAP file: {e}", path.display()))?;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                stream_error(&mut rec, e)?;
+                break;
+            }
+        };
+        let topic = m.channel.topic.as_str();
+        match topic {
+            STATE_TOPIC => rec
+                .states
+                .push(decode(path, version, topic, m.sequence, &m.data)?),
+            TORQUE_TOPIC => rec
+                .torques
+                .push(decode(path, version, topic, m.sequence, &m.data)?),
+            TIMING_TOPIC => rec
+                .timings
+                .push(decode(path, version, topic, m.sequence, &m.data)?),
+            other => bail!(
+                "{}: unknown topic {other:?} (not a pendulum-rt recording?)",
+                path.display()
+            ),
         }
     }
     if rec.cut.is_none() && !rec.metadata.contains_key(RECORDER_METADATA) {

@@ -286,9 +286,15 @@ mod tests {
         }
     }
 
-    /// A finished recording of [`CYCLES`] cycles in small (4 KiB) chunks, in a fresh file
-    /// (removed with the returned guard).
+    /// A finished recording of [`CYCLES`] cycles in small (4 KiB) uncompressed chunks (so
+    /// that a test can flip a digit of a value), in a fresh file (removed with the returned
+    /// guard).
     fn recording(name: &str) -> (PathBuf, Scratch) {
+        recording_with(name, false)
+    }
+
+    /// As [`recording`], the chunks compressed or not.
+    fn recording_with(name: &str, compress: bool) -> (PathBuf, Scratch) {
         let dir =
             std::env::temp_dir().join(format!("pendulum-rt-verify-{}-{name}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -298,6 +304,7 @@ mod tests {
             Options {
                 chunk_bytes: 4096,
                 reserve_bytes: 0,
+                compress,
             },
         )
         .unwrap();
@@ -359,6 +366,41 @@ mod tests {
     }
 
     #[test]
+    fn a_compressed_recording_reads_the_same_messages_in_fewer_bytes() {
+        let (plain, _a) = recording_with("plain", false);
+        let (packed, _b) = recording_with("packed", true);
+        let (p, z) = (read(&plain).unwrap(), read(&packed).unwrap());
+        assert_eq!(p.states, z.states);
+        assert_eq!(p.torques, z.torques);
+        assert_eq!(p.timings, z.timings);
+        assert_eq!(z.message_version().unwrap(), crate::MESSAGE_VERSION);
+        let c = z.checked.expect("checked");
+        assert!(c.chunks >= 2 && c.chunks_without_crc == 0, "{c:?}");
+        let (lp, lz) = (
+            std::fs::metadata(&plain).unwrap().len(),
+            std::fs::metadata(&packed).unwrap().len(),
+        );
+        assert!(lz * 2 < lp, "compressed {lz} B, plain {lp} B");
+    }
+
+    #[test]
+    fn a_flipped_byte_in_a_compressed_chunk_names_the_chunk() {
+        let (path, _scratch) = recording_with("zchunk", true);
+        let mut bytes = std::fs::read(&path).unwrap();
+        let (_, at, end) = *records(&bytes)
+            .iter()
+            .filter(|r| r.0 == op::CHUNK)
+            .nth(1)
+            .expect("a second chunk");
+        // a byte in the middle of the compressed records (past the chunk's header fields)
+        let i = at + (end - at) * 2 / 3;
+        bytes[i] ^= 0x10;
+        std::fs::write(&path, &bytes).unwrap();
+        let d = damaged(&path);
+        assert_eq!(d.record, format!("chunk 2 at byte {at}"), "{d}");
+    }
+
+    #[test]
     fn a_flipped_digit_in_a_chunk_names_the_chunk_and_both_crcs() {
         let (path, _scratch) = recording("chunk");
         let mut bytes = std::fs::read(&path).unwrap();
@@ -367,17 +409,16 @@ mod tests {
             .filter(|r| r.0 == op::CHUNK)
             .collect();
         let (_, at, end) = chunks[1];
-        // one digit of a `"y":` value in the second chunk
+        // one nonzero digit of a `"y":` value in the second chunk (within the value)
         let key = b"\"y\":";
-        let i = at
-            + bytes[at..end]
-                .windows(key.len())
-                .position(|w| w == key)
-                .expect("a y value in chunk 2")
-            + key.len();
-        let d = (i..end)
-            .find(|&j| bytes[j].is_ascii_digit() && bytes[j] != b'0')
-            .unwrap();
+        let d = (at..end - key.len())
+            .filter(|&j| &bytes[j..j + key.len()] == key)
+            .find_map(|j| {
+                (j + key.len()..end)
+                    .take_while(|&v| !matches!(bytes[v], b',' | b'}'))
+                    .find(|&v| bytes[v].is_ascii_digit() && bytes[v] != b'0')
+            })
+            .expect("a nonzero y value in chunk 2");
         bytes[d] = if bytes[d] == b'9' { b'8' } else { bytes[d] + 1 };
         std::fs::write(&path, &bytes).unwrap();
 

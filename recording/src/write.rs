@@ -10,9 +10,9 @@ use common::wire::{StateSample, TorqueSample};
 use serde::Serialize;
 
 use super::counters::RecorderCounters;
-use super::msgs::{STATE_SCHEMA, TIMING_SCHEMA, TORQUE_SCHEMA};
+use super::msgs::{CHANNELS, MESSAGE_VERSION};
 use super::pair::Pairer;
-use super::{RECORDER_METADATA, STATE_TOPIC, TIMING_TOPIC, TORQUE_TOPIC};
+use super::{RECORDER_METADATA, RECORDING_METADATA};
 
 /// How the file is written.
 #[derive(Debug, Clone, Copy)]
@@ -23,6 +23,10 @@ pub struct Options {
     /// `FALLOC_FL_KEEP_SIZE`, see [`runtime::results`]); what is not used is returned at
     /// [`Writer::finish`]. 0: nothing reserved. [`reserve_for_cycles`] computes it.
     pub reserve_bytes: u64,
+    /// Compress each chunk with zstd (the default; [`Options::compress`] false: stored as
+    /// is, as before version 2 of the messages). Readers of MCAP decompress on their own
+    /// (Foxglove, Python's `mcap` with `zstandard`).
+    pub compress: bool,
 }
 
 impl Default for Options {
@@ -30,14 +34,15 @@ impl Default for Options {
         Self {
             chunk_bytes: 256 * 1024,
             reserve_bytes: 0,
+            compress: true,
         }
     }
 }
 
 /// Upper bound of the recording's bytes per answered cycle: a state, a torque and a timing
-/// message with their record headers and their share of the chunk and message indexes (745 B
-/// measured per cycle, uncompressed, 1000 cycles at 100 ms: `docs/results/warm/recorder-ab`),
-/// doubled.
+/// message with their record headers and their share of the chunk and message indexes,
+/// uncompressed (898 B measured per cycle in message version 2, 1000 cycles at 10 ms; 201 B
+/// zstd-compressed: `docs/RECORDING.md`), with a margin of 70 %.
 pub const BYTES_PER_CYCLE: u64 = 1536;
 
 /// The reservation for a recording of `cycles` cycles: [`BYTES_PER_CYCLE`] each, plus 1 MiB
@@ -117,22 +122,30 @@ impl Writer {
         }
         let e = mcap_err(path);
         let mut w = mcap::WriteOptions::new()
-            .compression(None)
+            .compression(opts.compress.then_some(mcap::Compression::Zstd))
             .chunk_size(Some(opts.chunk_bytes))
             .profile("")
             .library(concat!("pendulum-rt ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(f))
             .map_err(&e)?;
         let none = BTreeMap::new();
-        let mut channel = |name: &str, schema: &str, topic: &str| -> Result<u16> {
-            let id = w
-                .add_schema(name, "jsonschema", schema.as_bytes())
+        let mut ids = [0u16; 3];
+        for (id, c) in ids.iter_mut().zip(&CHANNELS) {
+            let schema = w
+                .add_schema(c.schema_name, "jsonschema", c.schema().as_bytes())
                 .map_err(&e)?;
-            w.add_channel(id, topic, "json", &none).map_err(&e)
-        };
-        let state_ch = channel("pendulum.State", STATE_SCHEMA, STATE_TOPIC)?;
-        let torque_ch = channel("pendulum.Torque", TORQUE_SCHEMA, TORQUE_TOPIC)?;
-        let timing_ch = channel("pendulum.Timing", TIMING_SCHEMA, TIMING_TOPIC)?;
+            *id = w.add_channel(schema, c.topic, "json", &none).map_err(&e)?;
+        }
+        let [state_ch, torque_ch, timing_ch] = ids;
+        // first in the data section, so that a cut file says its version too
+        w.write_metadata(&mcap::records::Metadata {
+            name: RECORDING_METADATA.to_string(),
+            metadata: BTreeMap::from([(
+                "message_version".to_string(),
+                MESSAGE_VERSION.to_string(),
+            )]),
+        })
+        .map_err(&e)?;
         let offset_ns =
             i128::from(runtime::clock::realtime_ns()) - i128::from(runtime::clock::now_ns());
         Ok(Self {

@@ -98,6 +98,67 @@ fn run_mcap_holds_every_cycle_as_the_trace_and_replays_bit_for_bit() {
         assert!(m.state_to_torque_ns >= m.state_latency_ns, "{m:?}");
         assert!(m.state_to_torque_ns < 20_000_000, "{m:?}");
     }
+    // every message of the run validates against its channel's schema as the file carries
+    // it (the one generated from the message types), which `{}` does not
+    let bytes = std::fs::read(out.join("run.mcap")).unwrap();
+    let mut validators = std::collections::BTreeMap::new();
+    let mut counted = std::collections::BTreeMap::<String, usize>::new();
+    for m in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let m = m.expect("a message");
+        let topic = m.channel.topic.clone();
+        assert_eq!(m.channel.message_encoding, "json", "{topic}");
+        let schema = m.channel.schema.as_ref().expect("a schema");
+        assert_eq!(schema.encoding, "jsonschema", "{topic}");
+        let channel = recording::CHANNELS
+            .iter()
+            .find(|c| c.topic == topic)
+            .expect("one of the three channels");
+        assert_eq!(schema.name, channel.schema_name);
+        let text = std::str::from_utf8(&schema.data).unwrap();
+        assert_eq!(text, channel.schema(), "{topic}: the schema in the file");
+        let v = validators.entry(topic.clone()).or_insert_with(|| {
+            let s: serde_json::Value = serde_json::from_str(text).unwrap();
+            assert_eq!(s["$schema"], "https://json-schema.org/draft/2020-12/schema");
+            let v = jsonschema::validator_for(&s).expect("a valid JSON Schema");
+            assert!(
+                !v.is_valid(&serde_json::json!({})),
+                "{topic}: {{}} validates"
+            );
+            v
+        });
+        let msg: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        let errors: Vec<String> = v.iter_errors(&msg).map(|e| e.to_string()).collect();
+        assert!(errors.is_empty(), "{topic}: {msg}: {errors:?}");
+        // the 64-bit ids as decimal strings (JavaScript's numbers would round them)
+        if topic != recording::TIMING_TOPIC {
+            assert!(msg["incarnation"].is_string(), "{topic}: {msg}");
+        }
+        *counted.entry(topic).or_default() += 1;
+    }
+    assert_eq!(counted[recording::STATE_TOPIC], r.states.len());
+    assert_eq!(counted[recording::TORQUE_TOPIC], r.torques.len());
+    assert_eq!(counted[recording::TIMING_TOPIC], r.timings.len());
+    // the ids read back exact
+    let inc: u64 = serde_json::from_slice::<serde_json::Value>(
+        &mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .data,
+    )
+    .unwrap()["incarnation"]
+        .as_str()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert_eq!(inc, r.states[0].incarnation);
+    assert_eq!(
+        r.message_version().unwrap(),
+        recording::MESSAGE_VERSION,
+        "the version in the metadata"
+    );
+
     // the run's resolved settings ride along as metadata
     let cfg = &r.metadata[recording::CONFIG_METADATA];
     assert_eq!(
@@ -227,32 +288,17 @@ fn mcap_records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
     out
 }
 
-#[test]
-fn a_flipped_digit_in_a_chunk_is_refused_by_replay_with_one_line_and_exit_2() {
-    // several chunks: one closed every 200 ms
-    let out = recorded_cgpc_run("rec-crc", 60, &["--flush-ms", "200"]);
-    let file = out.join("run.mcap");
-    let mut bytes = std::fs::read(&file).unwrap();
-    let chunks: Vec<_> = mcap_records(&bytes)
+/// The chunk records of a run.mcap (opcode 0x06): (opcode, offset, end).
+fn chunks_of(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
+    mcap_records(bytes)
         .into_iter()
         .filter(|r| r.0 == 0x06)
-        .collect();
-    assert!(chunks.len() >= 2, "{} chunks", chunks.len());
-    // one digit of a state's `"y":` value in the second chunk
-    let (_, at, end) = chunks[1];
-    let key = b"\"y\":";
-    let i = at
-        + bytes[at..end]
-            .windows(key.len())
-            .position(|w| w == key)
-            .expect("a state in chunk 2")
-        + key.len();
-    let d = (i..end)
-        .find(|&j| bytes[j].is_ascii_digit() && bytes[j] != b'0')
-        .unwrap();
-    bytes[d] = if bytes[d] == b'9' { b'8' } else { bytes[d] + 1 };
-    std::fs::write(&file, &bytes).unwrap();
+        .collect()
+}
 
+/// Replay of a run directory whose chunk 2 (at byte `at` of `file`) is damaged: refused with
+/// one line naming the chunk, exit 2; with `--no-verify` it replays and says it did not check.
+fn replay_refuses_chunk_2(out: &std::path::Path, file: &std::path::Path, at: usize, crc: bool) {
     let dir = out.to_str().unwrap();
     let o = controller(&["replay", "--run", dir]);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -260,21 +306,71 @@ fn a_flipped_digit_in_a_chunk_is_refused_by_replay_with_one_line_and_exit_2() {
     assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
     assert!(
         err.contains(&format!(
-            "{}: chunk 2 at byte {at} is damaged: saved CRC 0x",
+            "{}: chunk 2 at byte {at} is damaged",
             file.display()
-        )) && err.contains(", computed 0x")
-            && err.contains("--no-verify"),
+        )) && err.contains("--no-verify"),
         "{err}"
     );
-    // told not to check, it replays (the flipped measurement and all), and says so
-    let o = controller(&["replay", "--run", dir, "--no-verify"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{err}");
+    if crc {
+        assert!(
+            err.contains(": saved CRC 0x") && err.contains(", computed 0x"),
+            "{err}"
+        );
+        // told not to check, it replays (the flipped measurement and all), and says so
+        let o = controller(&["replay", "--run", dir, "--no-verify"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(
+            err.contains("--no-verify") && err.contains("without checking its CRCs"),
+            "{err}"
+        );
+        assert!(err.contains("run.mcap replayed with cgpc"), "{err}");
+    }
+}
+
+#[test]
+fn a_flipped_digit_in_a_chunk_is_refused_by_replay_with_one_line_and_exit_2() {
+    // several uncompressed chunks (one closed every 200 ms), so that a digit can be flipped
+    let out = recorded_cgpc_run("rec-crc", 60, &["--flush-ms", "200", "--no-compress"]);
+    let file = out.join("run.mcap");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let chunks = chunks_of(&bytes);
+    assert!(chunks.len() >= 2, "{} chunks", chunks.len());
+    // one nonzero digit of a state's `"y":` value in the second chunk
+    let (_, at, end) = chunks[1];
+    let key = b"\"y\":";
+    let d = (at..end - key.len())
+        .filter(|&j| &bytes[j..j + key.len()] == key)
+        .find_map(|j| {
+            (j + key.len()..end)
+                .take_while(|&v| !matches!(bytes[v], b',' | b'}'))
+                .find(|&v| bytes[v].is_ascii_digit() && bytes[v] != b'0')
+        })
+        .expect("a nonzero y value in chunk 2");
+    bytes[d] = if bytes[d] == b'9' { b'8' } else { bytes[d] + 1 };
+    std::fs::write(&file, &bytes).unwrap();
+    replay_refuses_chunk_2(&out, &file, at, true);
+}
+
+#[test]
+fn a_flipped_byte_in_a_compressed_chunk_is_refused_by_replay() {
+    // the recorder's default: zstd chunks, several of them
+    let out = recorded_cgpc_run("rec-zcrc", 60, &["--flush-ms", "200"]);
+    let file = out.join("run.mcap");
+    let mut bytes = std::fs::read(&file).unwrap();
+    let chunks = chunks_of(&bytes);
+    assert!(chunks.len() >= 2, "{} chunks", chunks.len());
+    let (_, at, end) = chunks[1];
+    // the chunk says its compression (a length-prefixed string after the header fields)
     assert!(
-        err.contains("--no-verify") && err.contains("without checking its CRCs"),
-        "{err}"
+        bytes[at..end].windows(4).any(|w| w == b"zstd"),
+        "chunk 2 is not zstd-compressed"
     );
-    assert!(err.contains("run.mcap replayed with cgpc"), "{err}");
+    // a bit in the compressed records, two thirds in
+    let i = at + (end - at) * 2 / 3;
+    bytes[i] ^= 0x10;
+    std::fs::write(&file, &bytes).unwrap();
+    replay_refuses_chunk_2(&out, &file, at, false);
 }
 
 #[test]

@@ -83,3 +83,36 @@ fn a_run_without_a_recorded_command_line_is_refused_with_one_line() {
         "{err}"
     );
 }
+
+#[test]
+fn a_committed_version_1_recording_still_replays_bit_for_bit() {
+    // docs/results/warm/recorder-ab/rec1/run.mcap was written before message version 2 (ids as
+    // numbers, no {sec, nsec} stamps, no version in its metadata, uncompressed chunks)
+    let dir = workspace_root().join("docs/results/warm/recorder-ab/rec1");
+    let r = recording::read(&dir.join("run.mcap")).expect("the committed run.mcap reads");
+    assert_eq!(
+        r.message_version().unwrap(),
+        1,
+        "no pendulum.recording metadata"
+    );
+    assert!(r.cut.is_none(), "{:?}", r.cut);
+    assert!(r.states.len() >= 1000, "{} states", r.states.len());
+    // upgraded on reading: the stamps are there, equal to the ns fields
+    let s = &r.states[0];
+    assert_eq!(
+        s.publish_time,
+        recording::Stamp::from_ns(s.publish_ns),
+        "{s:?}"
+    );
+    let o = controller(&["replay", "--run", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("run.mcap replayed with"), "{err}");
+    assert!(
+        err.contains(&format!(
+            "{} torques bit for bit equal, 0 different",
+            r.torques.len()
+        )),
+        "{err}"
+    );
+}

@@ -77,6 +77,7 @@
 //! (`plant.json`, `controller.json`, `report.json`) count every cycle and are the record.
 
 mod keys;
+mod layout;
 mod model;
 mod store;
 mod view;
@@ -94,6 +95,7 @@ use runtime::transport::{Tap, termination_requested};
 
 use keys::{Input, Keyboard};
 
+pub use layout::{Plan, Unit, hidden_message, plan};
 pub use model::{Counters, LATENCY_ROWS, Model, Snapshot};
 pub use store::{MAX_PER_SERIES, Series, Summary, envelope, summarize};
 pub use view::{Header, Presence};
