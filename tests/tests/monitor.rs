@@ -173,12 +173,15 @@ fn read(path: &Path) -> String {
     std::fs::read_to_string(path).unwrap_or_default()
 }
 
-/// The number after `label` on the line that has one (`│states      38  │`).
+/// The number after `label` in the panel cell that holds just the two (`│states   38│`,
+/// whatever panel is beside it).
 fn counter(screen: &str, label: &str) -> Option<u64> {
-    let pat = format!("│{label} ");
-    screen.lines().find_map(|l| {
-        let rest = l.split_once(&pat)?.1;
-        rest.split_whitespace().next()?.parse().ok()
+    cells(screen).iter().find_map(|c| {
+        let rest = c.strip_prefix(label)?;
+        if !rest.starts_with(' ') || rest.split_whitespace().count() != 1 {
+            return None;
+        }
+        rest.trim().parse().ok()
     })
 }
 
@@ -486,4 +489,297 @@ fn bad_flags_and_no_terminal_are_usage_errors() {
     ] {
         assert!(help.contains(flag), "{flag} not in --help:\n{help}");
     }
+}
+
+/// Nearest-rank `q` (in percent) of sorted `v`: the value at 0-based index ⌈n·q/100⌉ − 1.
+fn nearest_rank(v: &[u64], q: usize) -> u64 {
+    v[((v.len() * q).div_ceil(100)).max(1) - 1]
+}
+
+/// `ns` in `unit` (`µs`, `ms`, `s`) with three decimals, rounded half up: what the monitor's
+/// latency table must show for it, computed here, not with the monitor's code.
+fn in_unit(ns: u64, unit: &str) -> String {
+    let per: u64 = match unit {
+        "µs" => 1,
+        "ms" => 1_000,
+        "s" => 1_000_000,
+        other => panic!("unknown unit {other:?}"),
+    };
+    let t = (ns + per / 2) / per;
+    format!("{}.{:03}", t / 1000, t % 1000)
+}
+
+/// The panel cells of a screen: each line's text between two `│`, trimmed.
+fn cells(screen: &str) -> Vec<String> {
+    screen
+        .lines()
+        .flat_map(|l| {
+            let parts: Vec<&str> = l.split('│').collect();
+            let n = parts.len();
+            parts
+                .into_iter()
+                .enumerate()
+                .filter(move |(i, _)| *i > 0 && *i + 1 < n)
+                .map(|(_, p)| p.trim().to_string())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+#[ignore = "needs tmux (the test installs the Debian package as root or through sudo -n)"]
+fn every_number_on_screen_at_80x24_60x20_40x12_is_the_recordings() {
+    const TEST: &str = "monitor sizes";
+    let (domain, out) = scratch("monsize");
+    let tmux = Tmux::new(TEST, &domain);
+    // the pair's binaries first: a build after the monitor started would eat its --wait-s
+    let _ = binaries();
+    const SIZES: [(u16, u16); 3] = [(80, 24), (60, 20), (40, 12)];
+    // one monitor (a domain has places for the peer and three observers: the recorder and
+    // this one), resized to each size once the pair has left and its figures are final
+    let dir = out.join("mon");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (script, _) = monitor_script(
+        &dir,
+        &[
+            "--domain",
+            &domain,
+            "--refresh-ms",
+            "100",
+            "--window-s",
+            "60",
+        ],
+        true,
+    );
+    let name = "sizes";
+    let cmd = format!("sh {}", script.display());
+    let o = tmux.run(&[
+        "new-session",
+        "-d",
+        "-s",
+        name,
+        "-x",
+        "80",
+        "-y",
+        "24",
+        &cmd,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // it waits for the pair, so that it sees every sample from the first
+    let (s, ok) = tmux.wait_screen(name, Duration::from_secs(20), |s| s.contains("waiting"));
+    assert!(
+        ok,
+        "{TEST}: not waiting:\n{s}\n{}",
+        read(&dir.join("monitor.err"))
+    );
+    let rec = start_recorder(&domain, &out, &[]);
+    let (p, c) = spawn_pair(
+        &domain,
+        &out,
+        &["--cycles", "150", "--period-ms", "20"],
+        &["--theta0", "0.1"],
+        &["--law", "cgpc"],
+    );
+    // ten 12 ms stalls of the plant, 130 ms apart, once the loop runs (20 states on the
+    // monitor's screen): each one that holds a wake-up (11 chances in 20) makes it more than
+    // 1 ms late, a period error of at least four digits in µs, as wide as the figures that
+    // were cut at 80×24; none is long enough to skip a period (its gap would exclude it)
+    let (s, ok) = tmux.wait_screen(name, Duration::from_secs(30), |s| {
+        counter(s, "states").is_some_and(|n| n >= 20)
+    });
+    assert!(ok, "{TEST}: the loop did not start:\n{s}");
+    for _ in 0..10 {
+        // SAFETY: kill(2) with the pid of a child we spawned and have not reaped.
+        let stopped = unsafe { libc::kill(p.id() as libc::pid_t, libc::SIGSTOP) };
+        std::thread::sleep(Duration::from_millis(12));
+        // SAFETY: as above.
+        let continued = unsafe { libc::kill(p.id() as libc::pid_t, libc::SIGCONT) };
+        assert_eq!(
+            (stopped, continued),
+            (0, 0),
+            "{TEST}: SIGSTOP/SIGCONT to the plant"
+        );
+        std::thread::sleep(Duration::from_millis(130));
+    }
+    let (po, co) = wait_pair(p, c);
+    assert!(
+        po.status.success() && co.status.success(),
+        "{TEST}: {}",
+        logs(&po, &co)
+    );
+    let ro = terminate(rec);
+    assert!(
+        ro.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ro.stderr)
+    );
+
+    // the same window from the recording (the whole run: --window-s 60)
+    let r = recording::read(&out.join("run.mcap")).expect("run.mcap");
+    // (a tap's losses are counted, and the monitor's counters must say the same)
+    assert!(
+        r.states.len() >= 90,
+        "{TEST}: {} states recorded",
+        r.states.len()
+    );
+    let mut rows: Vec<Vec<u64>> = vec![
+        r.timings.iter().map(|t| t.state_latency_ns).collect(),
+        r.timings.iter().map(|t| t.turnaround_ns).collect(),
+        r.timings.iter().map(|t| t.compute_ns).collect(),
+        r.timings.iter().map(|t| t.state_to_torque_ns).collect(),
+        r.states
+            .windows(2)
+            .filter(|w| w[0].incarnation == w[1].incarnation && w[1].seq == w[0].seq + 1)
+            .map(|w| {
+                (w[1].publish_ns as i64 - w[0].publish_ns as i64 - w[1].period_ns as i64)
+                    .unsigned_abs()
+            })
+            .collect(),
+    ];
+    for v in &mut rows {
+        v.sort_unstable();
+    }
+    let stall = *rows[4].last().unwrap();
+    assert!(
+        stall >= 1_000_000,
+        "{TEST}: ten stalls gave a period error of only {stall} ns"
+    );
+    let counters = r.counters().unwrap().unwrap();
+    let want_counters: [(&str, u64); 6] = [
+        ("states", r.states.len() as u64),
+        ("torques", r.torques.len() as u64),
+        ("rehearsals", counters.rehearsals),
+        ("states lost", counters.states_lost),
+        ("torques lost", counters.torques_lost),
+        ("plant incarnations", counters.plant_incarnations),
+    ];
+    const LABELS: [&str; 5] = [
+        "state latency",
+        "turnaround",
+        "compute",
+        "state→torque",
+        "|period error|",
+    ];
+
+    let words = |s: &str| s.split_whitespace().collect::<Vec<_>>().join(" ");
+    let gone = format!("the pair left domain {domain}");
+    let (screen, ok) =
+        tmux.wait_screen(name, Duration::from_secs(20), |s| words(s).contains(&gone));
+    let err = read(&dir.join("monitor.err"));
+    assert!(ok, "{TEST}: the pair's leaving not said:\n{screen}\n{err}");
+    for (w, h) in SIZES {
+        let o = tmux.run(&[
+            "resize-window",
+            "-t",
+            name,
+            "-x",
+            &w.to_string(),
+            "-y",
+            &h.to_string(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(
+            tmux.display(name, "#{window_width}x#{window_height}"),
+            format!("{w}x{h}")
+        );
+        // redrawn at the new size (every 100 ms, and on the resize itself)
+        std::thread::sleep(Duration::from_millis(800));
+        let screen = tmux.capture(name);
+        assert!(
+            words(&screen).contains("pair left"),
+            "{TEST} {w}×{h}: not redrawn:\n{screen}"
+        );
+        eprintln!("{TEST}: {w}×{h}:\n{screen}");
+        let cells = cells(&screen);
+        let mut checked = 0;
+        let mut hidden_any = false;
+        // the counters: each label shown with the recording's count
+        for (label, want) in want_counters {
+            let found: Vec<&String> = cells
+                .iter()
+                .filter(|c| {
+                    c.strip_prefix(label).is_some_and(|rest| {
+                        rest.starts_with(' ') && rest.split_whitespace().count() == 1
+                    })
+                })
+                .collect();
+            match found.as_slice() {
+                [] => hidden_any = true,
+                [c] => {
+                    let got = c[label.len()..].trim();
+                    assert_eq!(got, want.to_string(), "{TEST} {w}×{h}: {label}:\n{screen}");
+                    checked += 1;
+                }
+                more => panic!("{TEST} {w}×{h}: {label} shown {} times", more.len()),
+            }
+        }
+        // the latency table: its header names the columns shown and their units
+        let head = cells.iter().find(|c| {
+            let t: Vec<&str> = c.split_whitespace().collect();
+            t.iter().any(|x| *x == "max" || *x == "p99" || *x == "p50")
+                && t.iter().any(|x| ["µs", "ms", "s"].contains(x))
+        });
+        match head {
+            None => hidden_any = true,
+            Some(head) => {
+                let t: Vec<&str> = head.split_whitespace().collect();
+                let mut cols: Vec<(&str, Option<&str>)> = Vec::new();
+                let mut i = 0;
+                while i < t.len() {
+                    if t[i] == "n" {
+                        cols.push(("n", None));
+                        i += 1;
+                    } else {
+                        cols.push((t[i], Some(t[i + 1])));
+                        i += 2;
+                    }
+                }
+                if cols.len() < 4 {
+                    hidden_any = true;
+                }
+                for (row, label) in LABELS.iter().enumerate() {
+                    let cell = cells
+                        .iter()
+                        .find(|c| c.starts_with(label))
+                        .unwrap_or_else(|| panic!("{TEST} {w}×{h}: no row {label}:\n{screen}"));
+                    let got: Vec<&str> = cell[label.len()..].split_whitespace().collect();
+                    let v = &rows[row];
+                    let want: Vec<String> = cols
+                        .iter()
+                        .map(|(c, unit)| match (*c, unit) {
+                            ("n", _) => v.len().to_string(),
+                            ("p50", Some(u)) => in_unit(nearest_rank(v, 50), u),
+                            ("p99", Some(u)) => in_unit(nearest_rank(v, 99), u),
+                            ("max", Some(u)) => in_unit(*v.last().unwrap(), u),
+                            other => panic!("{TEST}: column {other:?}"),
+                        })
+                        .collect();
+                    assert_eq!(
+                        got, want,
+                        "{TEST} {w}×{h}: {label}: a figure cut or wrong (columns {cols:?}):\n{screen}"
+                    );
+                    checked += got.len();
+                }
+            }
+        }
+        // what is hidden is said, with the size that shows everything
+        let flat = words(&screen);
+        if hidden_any {
+            assert!(
+                flat.contains(&format!("terminal {w}×{h}:")) && flat.contains("hidden, needs"),
+                "{TEST} {w}×{h}: parts hidden without a word:\n{screen}"
+            );
+        }
+        assert!(
+            checked > 0 || flat.contains("latency panel hidden"),
+            "{TEST} {w}×{h}: no figure on the screen, and the latency panel not said hidden:\n{screen}"
+        );
+        // no figure with a float's rounding noise (`60.00000000000001`)
+        assert!(
+            !screen.contains("0000000"),
+            "{TEST} {w}×{h}: a figure with rounding noise:\n{screen}"
+        );
+        eprintln!("{TEST}: {w}×{h}: {checked} figures equal to the recording's");
+    }
+    let _ = std::fs::remove_dir_all(&out);
 }

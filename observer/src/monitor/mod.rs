@@ -45,7 +45,7 @@
 //!   once both have gone (the charts' time axis then ends at that moment).
 //! - **θ (rad) and r**: the pendulum angle θ of each state sample, at the plant's publish
 //!   time, and the reference r the law tracked, at the controller's publish time of each
-//!   torque; x axis in seconds before now (−window … 0).
+//!   torque; x axis in seconds before now (−window … 0), said in the chart's title.
 //! - **u (N·m)**: the torque u(k) the law commanded (before the plant's actuator limit), at
 //!   the controller's publish time.
 //! - **Counters** since the monitor attached: `states`, `torques` received (rehearsals
@@ -56,9 +56,12 @@
 //!   sweeps` (Hildreth iterations of the constrained law's QP in one cycle, 0 without a QP)
 //!   and `QP limit hits` (cycles whose QP stopped at its iteration limit). `refusals` appears
 //!   if the controller refused the plant (its design does not match).
-//! - **Latency table**, over the window, in µs: `n` samples, the median `p50`, `p99` and `max`
-//!   (nearest-rank percentiles: each figure is one measured value, the smallest with at
-//!   least 50 % / 99 % of the values at or below it), of
+//! - **Latency table**, over the window (CLOCK_MONOTONIC of the one host): `n` samples, the
+//!   median `p50`, `p99` and `max` (nearest-rank percentiles: each figure is one measured
+//!   value, the smallest with at least 50 % / 99 % of the values at or below it). Each of
+//!   the three columns has one unit, named in its header: µs with three decimals (every ns),
+//!   unless a figure of the column would have more than four digits before the point; then
+//!   ms (rounded half up to the µs), then s. Rows:
 //!   - `state latency`: the plant's state publish → the controller took the state;
 //!   - `turnaround`: the controller took the state → it published the torque (the law's step
 //!     plus its bookkeeping);
@@ -72,6 +75,16 @@
 //!
 //!   The first four come from a torque and its own state (paired by sequence number); a
 //!   torque whose state the monitor lost has none.
+//!
+//! **Any terminal size.** No figure is ever cut: every cell is sized from its formatted text.
+//! When the terminal is too small, whole latency columns (`n`, then `p50`, then `p99`) and
+//! whole panels (the u chart, the θ chart, the counters, the latency table) are left out, and
+//! the header's last line says what and how large a terminal shows everything, e.g.
+//! `terminal 60×20: θ chart, u chart and latency columns n/p50 hidden, needs 72×21`; header
+//! segments wrap onto more lines rather than being clipped; each chart says its x axis in its
+//! title (`x: s before now`). The rules are in the `layout` module; `tests/tests/monitor.rs`
+//! resizes a live monitor to 80×24, 60×20 and 40×12 and compares every figure on screen with
+//! the same window computed from the run's recording.
 //!
 //! The figures are the monitor's view of the wire; the processes' own histograms
 //! (`plant.json`, `controller.json`, `report.json`) count every cycle and are the record.

@@ -213,7 +213,9 @@ impl Model {
             qp_limit_hits: self.qp.iter().filter(|&(_, (_, hit))| hit).count() as u64,
         };
         Snapshot {
-            window_s: self.window_ns as f64 * 1e-9,
+            // a division, not `* 1e-9`: 60 000 000 000 ns is exactly 60.0 (× 1e-9 gives
+            // 60.00000000000001, which the header and the chart labels would show)
+            window_s: self.window_ns as f64 / 1e9,
             theta,
             r,
             u,
@@ -356,6 +358,16 @@ mod tests {
         let mut m = Model::new(u64::MAX, 10);
         feed(&mut m, 0..100);
         assert_eq!(m.held(), 6 * 10);
+    }
+
+    #[test]
+    fn a_window_of_whole_seconds_is_shown_whole() {
+        for s in [1_u64, 7, 10, 60, 600] {
+            let mut m = Model::new(s * 1_000_000_000, 10);
+            let w = m.snapshot(0, 10).window_s;
+            assert_eq!(w.to_string(), s.to_string());
+            assert_eq!((-w / 2.0).to_string(), format!("-{}", s as f64 / 2.0));
+        }
     }
 
     #[test]

@@ -11,7 +11,7 @@ use iceoryx2::port::{LoanError, ReceiveError, SendError};
 use iceoryx2::prelude::SemanticStringError;
 use iceoryx2::service::service_name::ServiceNameError;
 
-use super::{MAX_DOMAIN_LEN, MAX_NODES, live_nodes};
+use super::{MAX_DOMAIN_LEN, MAX_NODES, MAX_SUBSCRIBERS, live_nodes};
 use crate::files::{PrivateDirError, user_name};
 
 /// What went wrong in [`crate::transport`]. Each variant names the domain (and the service,
@@ -350,6 +350,11 @@ fn translate(
         format!(
             "domain {domain}: {what}: more processes use the domain than it allows ({MAX_NODES}): stop some, or use another --domain"
         )
+    } else if name.contains("ExceedsMaxSupportedSubscribers") {
+        format!(
+            "domain {domain}: {what}: every subscriber place of the domain's services is taken ({MAX_SUBSCRIBERS}: the peer process and up to {} observers: recorders, monitors, servers): end an observer (pendulum-observe record, monitor or serve) first, or run without the recorder (--no-record)",
+            MAX_SUBSCRIBERS - 1
+        )
     } else if name.contains("ExceedsMax") {
         let pids = others();
         format!(
@@ -427,6 +432,12 @@ mod tests {
     #[test]
     fn translations() {
         let none = Vec::new;
+        // too many observers is not "another plant"
+        let m = translate("d", "plant", "x", "ExceedsMaxSupportedSubscribers", none);
+        assert!(
+            m.starts_with("domain d: x: every subscriber place of the domain's services is taken (4: the peer process and up to 3 observers"),
+            "{m}"
+        );
         let m = translate("d", "?", "x", "ExceedsMaxNumberOfNodes", none);
         assert!(
             m.contains("more processes use the domain than it allows (8)"),
