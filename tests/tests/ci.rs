@@ -32,11 +32,12 @@ fn ci_runs_the_readme_test_command_exactly() {
 /// The real-time binaries carry the loop and nothing of the offline tools: with every package
 /// that a user builds together (run.sh's set, so that feature unification is the one a run
 /// sees), the dependency trees of `plant-proc` and `controller-proc` hold neither the MCAP
-/// crate nor clap_complete (`cargo tree -e normal`, not a grep of the source). The tools that
-/// need them are `recording` (run.mcap), the recorder and the launcher (`pendulum replay`,
+/// crate nor clap_complete nor the live server's foxglove/tokio stack (`cargo tree -e normal`,
+/// not a grep of the source). The tools that need them are `recording` (run.mcap), the
+/// recorder, the live server (`pendulum-observe serve`) and the launcher (`pendulum replay`,
 /// `pendulum completions`).
 #[test]
-fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete() {
+fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete_nor_a_websocket_stack() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let o = std::process::Command::new(cargo)
         .current_dir(workspace_root())
@@ -79,7 +80,15 @@ fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete() {
             .get(rt)
             .unwrap_or_else(|| panic!("no tree for {rt}: {text}"));
         assert!(deps.len() > 20, "{rt}: {deps:?}");
-        for banned in ["mcap", "clap_complete", "recording", "plotters"] {
+        for banned in [
+            "mcap",
+            "clap_complete",
+            "recording",
+            "plotters",
+            "foxglove",
+            "tokio",
+            "tokio-tungstenite",
+        ] {
             assert!(
                 !deps.iter().any(|d| d == banned),
                 "{rt} depends on {banned}"
@@ -89,4 +98,7 @@ fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete() {
     // and the tools do hold them (the check can fail)
     assert!(trees["launcher"].iter().any(|d| d == "mcap"));
     assert!(trees["launcher"].iter().any(|d| d == "clap_complete"));
+    // the live server's WebSocket stack is in pendulum-observe only
+    assert!(trees["observer"].iter().any(|d| d == "foxglove"));
+    assert!(trees["observer"].iter().any(|d| d == "tokio"));
 }

@@ -703,7 +703,7 @@ pub struct Plan {
     pub counters: Option<Rect>,
     /// The latency panel's area, if shown.
     pub latency: Option<Rect>,
-    /// Latency columns left out (the first this many of [`DROP_ORDER`]).
+    /// Latency columns left out (the first this many of `n`, `p50`, `p99`, in that order).
     pub dropped: usize,
     /// What is hidden, as the header names it (empty: everything shows).
     pub hidden: Vec<String>,
