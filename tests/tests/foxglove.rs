@@ -3,7 +3,8 @@
 //! package) under node, running `tests/js/foxglove_client.cjs`. The client sees the three
 //! channels advertised with run.mcap's schemas, and receives every cycle's state, torque and
 //! timing, byte for byte the messages run.mcap holds; a second client, SIGSTOPped for the
-//! whole run, costs the loop nothing and the first client nothing.
+//! whole run, and a third, SIGKILLed in the middle of it, cost the loop nothing and the first
+//! client nothing.
 //!
 //! Needs node and npm and the npm registry: the packages are installed once into
 //! `<target>/tools/node-foxglove` (by `.ci/run`, or by this test). On a machine without them
@@ -157,6 +158,7 @@ fn a_foxglove_client_receives_every_cycle_as_run_mcap_holds_it() {
     let mut client = connect("reading");
     let stalled = connect("stalled");
     signal(stalled.child.id(), libc::SIGSTOP);
+    let killed = connect("killed");
 
     // the subprotocol the SDK's server speaks (foxglove.websocket.v1 under its new name)
     assert!(
@@ -193,6 +195,10 @@ fn a_foxglove_client_receives_every_cycle_as_run_mcap_holds_it() {
         &["--theta0", "0.1"],
         &["--law", "cgpc"],
     );
+    // a client killed mid-run (its connection dropped without a close)
+    std::thread::sleep(Duration::from_millis(800));
+    signal(killed.child.id(), libc::SIGKILL);
+    let _ = killed.stderr();
     let (po, co) = wait_pair(p, c);
     assert!(
         po.status.success() && co.status.success(),
