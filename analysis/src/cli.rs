@@ -38,6 +38,85 @@ pub enum Command {
     /// The table and plot of scripts/scale_pairs.sh: per K pairs, misses, lost, wake and
     /// round-trip p99, CPU share (pairs.md, pairs.json, pairs.svg/.png in DIR).
     Pairs(PairsCmd),
+    /// Regenerate every figures block (`<!-- figures: GENERATOR ARGS -->` … `<!-- /figures
+    /// -->`) of README.md and the Markdown files under docs/ from the committed run
+    /// directories they name; with --check, write nothing and exit 1 naming each file whose
+    /// blocks differ.
+    Docs(DocsCmd),
+}
+
+/// Flags of `docs`.
+#[derive(Debug, Args)]
+pub struct DocsCmd {
+    /// The repository's root (README.md and docs/ are under it; the markers' paths are
+    /// relative to it).
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    pub root: PathBuf,
+    /// Write nothing: exit 1 if a block differs from what its generator writes now.
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// README.md and every `*.md` under `root/docs`, in name order.
+pub fn markdown_files(root: &Path) -> Result<Vec<PathBuf>> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+        let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .collect();
+        entries.sort();
+        for p in entries {
+            if p.is_dir() {
+                walk(&p, out)?;
+            } else if p.extension().is_some_and(|x| x == "md") {
+                out.push(p);
+            }
+        }
+        Ok(())
+    }
+    let mut out = vec![root.join("README.md")];
+    walk(&root.join("docs"), &mut out)?;
+    Ok(out)
+}
+
+impl DocsCmd {
+    /// Regenerates (or checks) every block; prints one line per file with blocks.
+    pub fn run(self) -> Result<()> {
+        let mut stale = Vec::new();
+        for f in markdown_files(&self.root)? {
+            let text =
+                std::fs::read_to_string(&f).with_context(|| format!("reading {}", f.display()))?;
+            let n = crate::docfigs::blocks(&text)
+                .with_context(|| format!("{}", f.display()))?
+                .len();
+            if n == 0 {
+                continue;
+            }
+            let new = crate::docfigs::regenerate(&text, &self.root)
+                .with_context(|| format!("{}", f.display()))?;
+            let rel = f
+                .strip_prefix(&self.root)
+                .unwrap_or(&f)
+                .display()
+                .to_string();
+            if new == text {
+                eprintln!("{PROGRAM} docs: {rel}: {n} block(s) up to date");
+            } else if self.check {
+                eprintln!("{PROGRAM} docs: {rel}: {n} block(s), some differ from their generator");
+                stale.push(rel);
+            } else {
+                std::fs::write(&f, &new).with_context(|| format!("writing {}", f.display()))?;
+                eprintln!("{PROGRAM} docs: {rel}: {n} block(s) regenerated");
+            }
+        }
+        if !stale.is_empty() {
+            anyhow::bail!(
+                "{} differ from their generators: run `pendulum-analyze docs` and commit",
+                stale.join(", ")
+            );
+        }
+        Ok(())
+    }
 }
 
 /// Flags of `pairs`.
@@ -118,6 +197,7 @@ impl Command {
             Command::Laws(c) => c.run(),
             Command::Floor(c) => c.run(),
             Command::Pairs(c) => c.run(),
+            Command::Docs(c) => c.run(),
         }
     }
 }

@@ -5,7 +5,9 @@
 //!   `compare.md`, plots);
 //! - `scaling` (also `compare --scaling`) turns the criterion output of
 //!   `common/benches/scaling.rs` into `SCALING.md` and its plot;
-//! - `laws` prints the laws of [`common::LawKind::ALL`].
+//! - `laws` prints the laws of [`common::LawKind::ALL`];
+//! - `docs` regenerates the marked figure blocks of README.md and docs/ from the committed
+//!   runs ([`docfigs`]; `--check` says which differ).
 //!
 //! Laws, their families and their colours come from [`common::LawKind`]: adding a law in
 //! `common/src/laws.rs` needs no edit here.
@@ -47,6 +49,7 @@
 pub mod cli;
 pub mod comparison;
 pub mod cyclictest;
+pub mod docfigs;
 pub mod figures;
 pub mod floor;
 pub mod hlog;

@@ -1,0 +1,368 @@
+//! Figures in the docs that cannot drift: a Markdown file holds blocks between markers, each
+//! written by a generator of this module from named committed run directories, and
+//! `pendulum-analyze docs` rewrites them (`--check`: only says which differ, exit 1).
+//!
+//! ```text
+//! <!-- figures: runs docs/results/extra/serve-ab -->
+//! (the generated table; edits here are overwritten)
+//! <!-- /figures -->
+//! ```
+//!
+//! Generators (the marker's first word; the rest are its arguments, paths from the
+//! repository's root):
+//!
+//! - `runs DIR`: one row per run directory of DIR (every subdirectory with a `report.json`,
+//!   in name order), the loop's figures from its typed report: cycles, deadline misses, lost
+//!   samples; the plant's wake lateness and round trip (p50, p99, max) and the controller's
+//!   state latency (p50, p99), in µs, and compute p50 in ns; the tracking (IAE, final e) and
+//!   whether the pendulum *held* or *fell* (max |e| > 1 rad, as `pendulum-analyze pairs`
+//!   counts it: a fallen run is no result, and the row says so). Under the table: the
+//!   machine (from each report's `machine`; every distinct one).
+//! - `logs DIR SUFFIX`: for every file of DIR whose name ends with SUFFIX (in name order), its
+//!   last non-empty line, quoted: what a tool beside the runs said at its end (e.g. each
+//!   live server's counts, `logs docs/results/extra/serve-ab .server.log`).
+//!
+//! Every column header names the statistic that fills it (`p50` is the median of the run's
+//! histogram, never a mean): the headers and the cells come from one table of columns
+//! ([`RUN_COLUMNS`]).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use runtime::hist::Summary;
+
+use crate::run::Run;
+
+/// The opening marker's start; the generator and its arguments follow, then ` -->`.
+pub const OPEN: &str = "<!-- figures: ";
+/// The closing marker.
+pub const CLOSE: &str = "<!-- /figures -->";
+
+/// One marked block of a text: its generator's words and the byte range of its body (between
+/// the end of the opening marker's line and the start of the closing marker).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Block {
+    /// The generator and its arguments (`["runs", "docs/results/extra/serve-ab"]`).
+    pub args: Vec<String>,
+    /// The body's byte range in the text.
+    pub body: std::ops::Range<usize>,
+    /// 1-based line of the opening marker (for messages).
+    pub line: usize,
+}
+
+/// The marked blocks of `text`, in order; an opening marker without its close, or a close
+/// without an opening, is an error naming the line.
+pub fn blocks(text: &str) -> Result<Vec<Block>> {
+    let mut out = Vec::new();
+    let mut open: Option<(Vec<String>, usize, usize)> = None;
+    let mut pos = 0;
+    for (i, line) in text.split_inclusive('\n').enumerate() {
+        let t = line.trim();
+        if let Some(rest) = t.strip_prefix(OPEN) {
+            if let Some((_, _, l)) = &open {
+                bail!(
+                    "line {}: a figures block opens inside the block of line {l}",
+                    i + 1
+                );
+            }
+            let rest = rest.strip_suffix("-->").ok_or_else(|| {
+                anyhow!("line {}: the figures marker does not end with -->", i + 1)
+            })?;
+            let args: Vec<String> = rest.split_whitespace().map(String::from).collect();
+            if args.is_empty() {
+                bail!("line {}: a figures marker without a generator", i + 1);
+            }
+            open = Some((args, pos + line.len(), i + 1));
+        } else if t == CLOSE {
+            let (args, start, l) = open
+                .take()
+                .ok_or_else(|| anyhow!("line {}: {CLOSE} without an opening marker", i + 1))?;
+            out.push(Block {
+                args,
+                body: start..pos,
+                line: l,
+            });
+        }
+        pos += line.len();
+    }
+    if let Some((_, _, l)) = open {
+        bail!("line {l}: a figures block is not closed ({CLOSE})");
+    }
+    Ok(out)
+}
+
+/// The body a block's generator writes (ends with a newline), from the repository `root`.
+pub fn generate(args: &[String], root: &Path) -> Result<String> {
+    match args.first().map(String::as_str) {
+        Some("runs") => {
+            let [_, dir] = args else {
+                bail!("`runs` takes one directory, not {:?}", &args[1..]);
+            };
+            runs_table(root, dir)
+        }
+        Some("logs") => {
+            let [_, dir, suffix] = args else {
+                bail!(
+                    "`logs` takes a directory and a file-name suffix, not {:?}",
+                    &args[1..]
+                );
+            };
+            last_lines(root, dir, suffix)
+        }
+        Some(other) => bail!("unknown figures generator {other:?} (known: runs, logs)"),
+        None => bail!("a figures marker without a generator"),
+    }
+}
+
+/// `text` with every block's body regenerated.
+pub fn regenerate(text: &str, root: &Path) -> Result<String> {
+    let mut out = String::with_capacity(text.len());
+    let mut at = 0;
+    for b in blocks(text)? {
+        out.push_str(&text[at..b.body.start]);
+        let body = generate(&b.args, root).with_context(|| {
+            format!(
+                "the figures block of line {} ({})",
+                b.line,
+                b.args.join(" ")
+            )
+        })?;
+        out.push_str(&body);
+        at = b.body.end;
+    }
+    out.push_str(&text[at..]);
+    Ok(out)
+}
+
+/// One column of a `runs` table: its header and how a run fills it.
+#[derive(Debug)]
+pub struct Column {
+    /// The header, naming the statistic and its unit.
+    pub header: &'static str,
+    /// The cell of a run.
+    pub cell: fn(&Run) -> String,
+}
+
+fn us(ns: u64) -> String {
+    format!("{:.2}", ns as f64 / 1000.0)
+}
+
+fn plant(r: &Run) -> &runtime::report::Report {
+    r.report()
+}
+
+fn wake(r: &Run) -> &Summary {
+    &plant(r).histograms.wake_lateness_ns
+}
+
+fn rtt(r: &Run) -> &Summary {
+    &plant(r).histograms.round_trip_ns
+}
+
+fn fell(r: &Run) -> bool {
+    let e = r.report().metrics.max_abs_e;
+    !e.is_finite() || e > 1.0
+}
+
+/// The columns of a `runs` table, in order.
+pub const RUN_COLUMNS: [Column; 15] = [
+    Column {
+        header: "run",
+        cell: |r| {
+            r.dir()
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        },
+    },
+    Column {
+        header: "cycles",
+        cell: |r| r.report().cycles.to_string(),
+    },
+    Column {
+        header: "deadline misses",
+        cell: |r| r.report().deadline_misses.to_string(),
+    },
+    Column {
+        header: "lost",
+        cell: |r| r.report().lost_samples.to_string(),
+    },
+    Column {
+        header: "wake p50 µs",
+        cell: |r| us(wake(r).p50),
+    },
+    Column {
+        header: "wake p99 µs",
+        cell: |r| us(wake(r).p99),
+    },
+    Column {
+        header: "wake max µs",
+        cell: |r| us(wake(r).max),
+    },
+    Column {
+        header: "round trip p50 µs",
+        cell: |r| us(rtt(r).p50),
+    },
+    Column {
+        header: "round trip p99 µs",
+        cell: |r| us(rtt(r).p99),
+    },
+    Column {
+        header: "round trip max µs",
+        cell: |r| us(rtt(r).max),
+    },
+    Column {
+        header: "state latency p50 µs",
+        cell: |r| us(r.report().histograms.state_latency_ns.p50),
+    },
+    Column {
+        header: "compute p50 ns",
+        cell: |r| r.report().histograms.compute_ns.p50.to_string(),
+    },
+    Column {
+        header: "IAE",
+        cell: |r| format!("{:.4}", r.report().metrics.iae),
+    },
+    Column {
+        header: "final e",
+        cell: |r| format!("{:.3e}", r.report().metrics.final_e),
+    },
+    Column {
+        header: "pendulum",
+        cell: |r| {
+            if fell(r) {
+                format!(
+                    "**fell** (max abs e {:.1} rad): no result",
+                    r.report().metrics.max_abs_e
+                )
+            } else {
+                "held".to_string()
+            }
+        },
+    },
+];
+
+/// The `runs DIR` table (see the module docs).
+pub fn runs_table(root: &Path, dir: &str) -> Result<String> {
+    let path = root.join(dir);
+    let mut dirs: Vec<_> = std::fs::read_dir(&path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("report.json").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        bail!(
+            "{}: no run directory (a subdirectory with report.json)",
+            path.display()
+        );
+    }
+    let runs: Vec<Run> = dirs.iter().map(|d| Run::load(d)).collect::<Result<_>>()?;
+    let mut s = String::new();
+    s.push_str(&format!(
+        "| {} |\n|{}\n",
+        RUN_COLUMNS.map(|c| c.header).join(" | "),
+        "---|".repeat(RUN_COLUMNS.len())
+    ));
+    for r in &runs {
+        let cells: Vec<String> = RUN_COLUMNS.iter().map(|c| (c.cell)(r)).collect();
+        s.push_str(&format!("| {} |\n", cells.join(" | ")));
+    }
+    let mut machines: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            let m = &r.report().machine;
+            format!(
+                "{} ({} CPUs), kernel {} {}",
+                m.cpu_model, m.cpus, m.kernel, m.preemption
+            )
+        })
+        .collect();
+    machines.dedup();
+    machines.sort();
+    machines.dedup();
+    s.push_str(&format!(
+        "\nGenerated by `pendulum-analyze docs` from the {} run directories of `{dir}` \
+         (each run's `report.json`; percentiles of its histograms, CLOCK_MONOTONIC). Machine: {}.\n",
+        runs.len(),
+        machines.join("; ")
+    ));
+    Ok(s)
+}
+
+/// The `logs DIR SUFFIX` list (see the module docs).
+pub fn last_lines(root: &Path, dir: &str, suffix: &str) -> Result<String> {
+    let path = root.join(dir);
+    let mut files: Vec<_> = std::fs::read_dir(&path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.is_file()
+                && p.file_name()
+                    .is_some_and(|n| n.to_string_lossy().ends_with(suffix))
+        })
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        bail!("{}: no file ending with {suffix}", path.display());
+    }
+    let mut s = String::new();
+    for f in files {
+        let text =
+            std::fs::read_to_string(&f).with_context(|| format!("reading {}", f.display()))?;
+        let last = text
+            .lines()
+            .rev()
+            .find(|l| !l.trim().is_empty())
+            .ok_or_else(|| anyhow!("{}: empty", f.display()))?;
+        let name = f.file_name().unwrap_or_default().to_string_lossy();
+        s.push_str(&format!("- `{name}`: `{}`\n", last.trim()));
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn blocks_are_found_with_their_arguments_and_bodies() {
+        let t = "a\n<!-- figures: runs x/y -->\nold\nbody\n<!-- /figures -->\nb\n";
+        let b = blocks(t).unwrap();
+        assert_eq!(b.len(), 1);
+        assert_eq!(b[0].args, ["runs", "x/y"]);
+        assert_eq!(&t[b[0].body.clone()], "old\nbody\n");
+        assert_eq!(b[0].line, 2);
+    }
+
+    #[test]
+    fn broken_markers_name_their_line() {
+        let e = blocks("x\n<!-- figures: runs d -->\nbody\n").unwrap_err();
+        assert!(e.to_string().contains("line 2"), "{e}");
+        let e = blocks("<!-- /figures -->\n").unwrap_err();
+        assert!(e.to_string().contains("line 1"), "{e}");
+        let e = blocks("<!-- figures: -->\n<!-- /figures -->\n").unwrap_err();
+        assert!(e.to_string().contains("without a generator"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_generator_is_an_error() {
+        let e = generate(&["plot".into()], Path::new(".")).unwrap_err();
+        assert!(e.to_string().contains("unknown figures generator"), "{e}");
+    }
+
+    #[test]
+    fn every_header_names_its_statistic() {
+        // a latency column says which percentile (or max) and its unit; none says "mean"
+        for c in &RUN_COLUMNS {
+            let h = c.header;
+            if h.ends_with("µs") || h.ends_with("ns") {
+                assert!(
+                    h.contains("p50") || h.contains("p99") || h.contains("max"),
+                    "{h}"
+                );
+            }
+            assert!(!h.contains("mean"), "{h}");
+        }
+    }
+}

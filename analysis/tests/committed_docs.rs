@@ -1,0 +1,55 @@
+//! The figures of the committed docs are their generators' output over the committed runs:
+//! every `<!-- figures: … -->` block of README.md and docs/ is what `pendulum-analyze docs`
+//! writes now (the pattern of `the_committed_schema_is_the_one_the_report_types_generate`).
+
+use std::path::Path;
+
+use analysis::docfigs::{blocks, regenerate, runs_table};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("analysis/ has a parent")
+}
+
+#[test]
+fn every_figures_block_of_the_committed_docs_is_its_generators_output() {
+    let root = root();
+    let mut n = 0;
+    let mut stale = Vec::new();
+    for f in analysis::cli::markdown_files(root).unwrap() {
+        let text = std::fs::read_to_string(&f).unwrap();
+        let b = blocks(&text).unwrap_or_else(|e| panic!("{}: {e:#}", f.display()));
+        if b.is_empty() {
+            continue;
+        }
+        n += b.len();
+        let new = regenerate(&text, root).unwrap_or_else(|e| panic!("{}: {e:#}", f.display()));
+        if new != text {
+            stale.push(f.strip_prefix(root).unwrap().display().to_string());
+        }
+    }
+    // README (launcher A/B), RECORDING (recorder, serve, server lines), RESULTS (recorder),
+    // the two A/B pages' own (serve: table and lines; recorder)
+    assert!(n >= 8, "only {n} figures blocks in the docs");
+    assert!(
+        stale.is_empty(),
+        "these docs differ from their generators (run `pendulum-analyze docs` and commit): {stale:?}"
+    );
+}
+
+#[test]
+fn a_run_whose_pendulum_fell_is_flagged_in_its_row() {
+    // docs/results/runs/cgpc fell (max |e| 63.1 rad); the others of that set held
+    let t = runs_table(root(), "docs/results/runs").unwrap();
+    let row = t
+        .lines()
+        .find(|l| l.starts_with("| cgpc |"))
+        .expect("a cgpc row");
+    assert!(
+        row.contains("**fell** (max abs e 63.1 rad): no result"),
+        "{row}"
+    );
+    let ppid = t.lines().find(|l| l.starts_with("| ppid |")).unwrap();
+    assert!(ppid.ends_with("| held |"), "{ppid}");
+}
