@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Measures the controller's wake-up modes against the bare iceoryx2 event ping-pong at the same
-# period, on this machine, and prints a markdown table (the README's round-trip table).
+# period, on this machine, and prints a markdown table (the round-trip table of docs/MEASURED.md).
 #   scripts/bench_wake.sh [--cycles N] [--period-ms P] [--law L] [--out DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -246,7 +246,7 @@ pub fn plan(routes: &Routes, m: &ArgMatches) -> Result<Plan> {
     if wake == "spin" && priority != 0 {
         say!(
             "warning: --wake spin holds CPU {controller_cpu} at SCHED_FIFO {priority}; the \
-             kernel's RT throttling stalls it for tens of ms now and then (README, 'Results')"
+             kernel's RT throttling stalls it for tens of ms now and then (docs/MEASURED.md)"
         );
     }
     let bin = bin_dir();
