@@ -8,6 +8,15 @@
 //! or wake it, and a slow or killed one never blocks it (safe overflow). They run SCHED_OTHER
 //! on any CPU and poll.
 
+/// One line on stderr that never panics (`eprintln!` panics when stderr cannot be written,
+/// e.g. a log file on a full disk; a tool must still finish its file and exit).
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($t)*);
+    }};
+}
+
 pub mod monitor;
 pub mod record;
 pub mod serve;
@@ -58,4 +67,14 @@ impl Command {
 pub(crate) fn check_domain(domain: &str) -> anyhow::Result<()> {
     runtime::transport::validate_domain(domain)
         .map_err(|e| runtime::cli::UsageError(format!("--domain {domain:?}: {e}")).into())
+}
+
+/// A usage error (exit 2) unless `lo <= v <= hi`, naming the flag and the value.
+pub(crate) fn check_range(flag: &str, v: u64, lo: u64, hi: u64) -> anyhow::Result<()> {
+    if !(lo..=hi).contains(&v) {
+        return Err(
+            runtime::cli::UsageError(format!("{flag} {v}: must be between {lo} and {hi}")).into(),
+        );
+    }
+    Ok(())
 }

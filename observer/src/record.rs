@@ -24,7 +24,7 @@ use recording::{Options, RecorderCounters, Writer};
 use runtime::cli::UsageError;
 use runtime::transport::{Tap, termination_requested};
 
-use crate::PROGRAM;
+use crate::{PROGRAM, check_range};
 
 /// Flags of `record`.
 #[derive(Debug, Args)]
@@ -70,22 +70,6 @@ pub struct RecordCmd {
     /// closed, in the recorder's own process, never in the loop's).
     #[arg(long)]
     pub no_compress: bool,
-}
-
-/// One line on stderr that never panics (`eprintln!` panics when stderr cannot be written,
-/// e.g. a log file on a full disk; the recorder must still finish its file and exit).
-macro_rules! say {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr().lock(), $($t)*);
-    }};
-}
-
-fn check_range(flag: &str, v: u64, lo: u64, hi: u64) -> Result<()> {
-    if !(lo..=hi).contains(&v) {
-        return Err(UsageError(format!("{flag} {v}: must be between {lo} and {hi}")).into());
-    }
-    Ok(())
 }
 
 /// The `pendulum.config` metadata: the run directory's settings files, as text.

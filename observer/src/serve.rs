@@ -35,7 +35,7 @@ use recording::{CHANNELS, Pairer, RecorderCounters};
 use runtime::cli::UsageError;
 use runtime::transport::{Tap, termination_requested};
 
-use crate::PROGRAM;
+use crate::{PROGRAM, check_range};
 
 /// Flags of `serve`.
 #[derive(Debug, Args)]
@@ -71,21 +71,6 @@ pub struct ServeCmd {
     /// Print the counts every N s (0: only at the end).
     #[arg(long, default_value_t = 0)]
     pub progress_s: u64,
-}
-
-/// One line on stderr that never panics (see the recorder's).
-macro_rules! say {
-    ($($t:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stderr().lock(), $($t)*);
-    }};
-}
-
-fn check_range(flag: &str, v: u64, lo: u64, hi: u64) -> Result<()> {
-    if !(lo..=hi).contains(&v) {
-        return Err(UsageError(format!("{flag} {v}: must be between {lo} and {hi}")).into());
-    }
-    Ok(())
 }
 
 /// What the server has sent: messages logged per channel (to every subscribed client).

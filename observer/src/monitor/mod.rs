@@ -106,6 +106,7 @@ use ratatui::DefaultTerminal;
 use runtime::cli::UsageError;
 use runtime::transport::{Tap, termination_requested};
 
+use crate::check_range;
 use keys::{Input, Keyboard};
 
 pub use layout::{Plan, Unit, hidden_message, plan};
@@ -136,13 +137,6 @@ pub struct MonitorCmd {
     /// after this long (s; 0 waits forever).
     #[arg(long, default_value_t = 30, value_name = "S")]
     pub wait_s: u64,
-}
-
-fn check_range(flag: &str, v: u64, lo: u64, hi: u64) -> Result<()> {
-    if !(lo..=hi).contains(&v) {
-        return Err(UsageError(format!("{flag} {v}: must be between {lo} and {hi}")).into());
-    }
-    Ok(())
 }
 
 /// What ends the loop besides a key (SIGINT, SIGTERM, SIGHUP), and SIGWINCH's flag.
