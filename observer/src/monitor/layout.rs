@@ -33,7 +33,42 @@ use ratatui::text::{Line, Span};
 
 use super::model::{LATENCY_ROWS, Snapshot};
 use super::store::Summary;
-use super::view::{Header, Presence};
+
+/// Whether the pair is there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Presence {
+    /// Neither process has been seen yet: waiting `for_s` seconds so far, giving up after
+    /// `limit_s` (0: never).
+    Waiting {
+        /// Seconds waited.
+        for_s: u64,
+        /// `--wait-s`.
+        limit_s: u64,
+    },
+    /// At least one of the two is attached.
+    Live,
+    /// Both have left, `ago_s` seconds ago; the last data stays, its time axis ends at the
+    /// moment the departure was seen.
+    Left {
+        /// Seconds since.
+        ago_s: u64,
+    },
+}
+
+/// What the header says besides the snapshot.
+#[derive(Debug, Clone, Copy)]
+pub struct Header<'a> {
+    /// The domain watched.
+    pub domain: &'a str,
+    /// A plant publishes states.
+    pub plant: bool,
+    /// A controller publishes torques.
+    pub controller: bool,
+    /// Whether the pair is there.
+    pub presence: Presence,
+    /// `--refresh-ms`.
+    pub refresh_ms: u64,
+}
 
 /// The lowest chart: its border (2 rows), its x labels and x axis (1 row each) and a plot of
 /// 3 rows, one per y label.

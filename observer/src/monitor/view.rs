@@ -8,43 +8,8 @@ use ratatui::symbols::Marker;
 use ratatui::widgets::{Axis, Block, Chart, Dataset, GraphType, Paragraph};
 
 use super::layout::{COUNTERS_TITLE, ChartSpec, Plan, plan};
+pub use super::layout::{Header, Presence};
 use super::model::Snapshot;
-
-/// Whether the pair is there.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Presence {
-    /// Neither process has been seen yet: waiting `for_s` seconds so far, giving up after
-    /// `limit_s` (0: never).
-    Waiting {
-        /// Seconds waited.
-        for_s: u64,
-        /// `--wait-s`.
-        limit_s: u64,
-    },
-    /// At least one of the two is attached.
-    Live,
-    /// Both have left, `ago_s` seconds ago; the last data stays, its time axis ends at the
-    /// moment the departure was seen.
-    Left {
-        /// Seconds since.
-        ago_s: u64,
-    },
-}
-
-/// What the header says besides the snapshot.
-#[derive(Debug, Clone, Copy)]
-pub struct Header<'a> {
-    /// The domain watched.
-    pub domain: &'a str,
-    /// A plant publishes states.
-    pub plant: bool,
-    /// A controller publishes torques.
-    pub controller: bool,
-    /// Whether the pair is there.
-    pub presence: Presence,
-    /// `--refresh-ms`.
-    pub refresh_ms: u64,
-}
 
 fn line_set<'a>(name: &'a str, data: &'a [(f64, f64)], color: Color) -> Dataset<'a> {
     Dataset::default()
