@@ -22,6 +22,15 @@
 //!   last non-empty line, quoted: what a tool beside the runs said at its end (e.g. each
 //!   live server's counts, `logs docs/results/extra/serve-ab .server.log`).
 //!
+//! - `claim DIR…`: the paper's claim, one row per comparison directory (`scripts/compare.sh`'s
+//!   `--out`: `DIR/runs/<law>/` for every law): its period and whether the law rehearsal was
+//!   on (each report's `law_rehearsal`); the compute time (`compute_ns`: inside the law's
+//!   step) p50 / p99 of `ppid`, and of `gpc` and `cgpc` with their ratios to `ppid`'s same
+//!   percentile; the round trip p50 range over all the laws, and over the laws that do not
+//!   solve on line; the median over the runs of the plant's wake lateness p50 and of
+//!   cyclictest's p50 (its runs before and after each loop, `cyclictest-{before,after}.json`:
+//!   the same minutes), "—" where cyclictest did not run; and whether every pendulum held.
+//!
 //! Every column header names the statistic that fills it (`p50` is the median of the run's
 //! histogram, never a mean): the headers and the cells come from one table of columns
 //! ([`RUN_COLUMNS`]).
@@ -109,7 +118,13 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
             };
             last_lines(root, dir, suffix)
         }
-        Some(other) => bail!("unknown figures generator {other:?} (known: runs, logs)"),
+        Some("claim") => {
+            if args.len() < 2 {
+                bail!("`claim` takes one or more comparison directories");
+            }
+            claim_table(root, &args[1..])
+        }
+        Some(other) => bail!("unknown figures generator {other:?} (known: runs, logs, claim)"),
         None => bail!("a figures marker without a generator"),
     }
 }
@@ -318,6 +333,147 @@ pub fn last_lines(root: &Path, dir: &str, suffix: &str) -> Result<String> {
         let name = f.file_name().unwrap_or_default().to_string_lossy();
         s.push_str(&format!("- `{name}`: `{}`\n", last.trim()));
     }
+    Ok(s)
+}
+
+fn human(ns: u64) -> String {
+    runtime::report::human_ns(ns as f64)
+}
+
+/// `a / b` of two ns figures, with one unit when both are in ns (`87 / 460 ns`).
+fn pair(a: u64, b: u64) -> String {
+    if a < 1000 && b < 1000 {
+        format!("{a} / {b} ns")
+    } else {
+        format!("{} / {}", human(a), human(b))
+    }
+}
+
+fn range_us(v: &[u64]) -> String {
+    let lo = v.iter().min().copied().unwrap_or(0);
+    let hi = v.iter().max().copied().unwrap_or(0);
+    format!("{:.2}–{:.2} µs", lo as f64 / 1e3, hi as f64 / 1e3)
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+/// The `claim DIR…` table (see the module docs).
+pub fn claim_table(root: &Path, dirs: &[String]) -> Result<String> {
+    let mut s = String::from(
+        "| period | law rehearsal | `ppid` compute p50 / p99 | `gpc` compute p50 / p99 (× `ppid`) | `cgpc` compute p50 / p99 (× `ppid`) | round trip p50, all laws | round trip p50, laws that do not solve on line | plant wake p50 / cyclictest p50, medians of the runs (same minutes) | pendulums |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut machines = Vec::new();
+    for dir in dirs {
+        let runs_dir = root.join(dir).join("runs");
+        let mut runs = Vec::new();
+        for law in common::LawKind::ALL {
+            let d = runs_dir.join(law.name());
+            if d.join("report.json").is_file() {
+                runs.push(Run::load(&d)?);
+            }
+        }
+        let by = |name: &str| runs.iter().find(|r| r.law().name() == name);
+        let (Some(ppid), Some(gpc), Some(cgpc)) = (by("ppid"), by("gpc"), by("cgpc")) else {
+            bail!(
+                "{}: needs the runs of ppid, gpc and cgpc",
+                runs_dir.display()
+            );
+        };
+        let c = |r: &Run| r.report().histograms.compute_ns;
+        let ratio = |r: &Run| {
+            format!(
+                "{} ({:.2} / {:.2})",
+                pair(c(r).p50, c(r).p99),
+                c(r).p50 as f64 / c(ppid).p50 as f64,
+                c(r).p99 as f64 / c(ppid).p99 as f64
+            )
+        };
+        let rts: Vec<u64> = runs
+            .iter()
+            .map(|r| r.report().histograms.round_trip_ns.p50)
+            .collect();
+        let cheap: Vec<u64> = runs
+            .iter()
+            .filter(|r| !r.law().solves_online())
+            .map(|r| r.report().histograms.round_trip_ns.p50)
+            .collect();
+        let mut wake: Vec<f64> = runs
+            .iter()
+            .map(|r| r.report().histograms.wake_lateness_ns.p50 as f64 / 1e3)
+            .collect();
+        let mut cyc = Vec::new();
+        for r in &runs {
+            let (before, after) = (
+                r.dir().join("cyclictest-before.json"),
+                r.dir().join("cyclictest-after.json"),
+            );
+            if before.is_file() && after.is_file() {
+                let mut b = crate::floor::Buckets::default();
+                crate::floor::read_json(&before, &mut b)?;
+                crate::floor::read_json(&after, &mut b)?;
+                if let Some(p) = b.percentile_us(0.5) {
+                    cyc.push(p as f64);
+                }
+            }
+        }
+        let floor = if cyc.len() == runs.len() {
+            format!("{:.1} / {:.1} µs", median(&mut wake), median(&mut cyc))
+        } else {
+            format!("{:.1} µs / —", median(&mut wake))
+        };
+        let fallen: Vec<&str> = runs
+            .iter()
+            .filter(|r| fell(r))
+            .map(|r| r.law().name())
+            .collect();
+        let held = if fallen.is_empty() {
+            format!("all {} held", runs.len())
+        } else {
+            format!("**fell: {}** (no result)", fallen.join(", "))
+        };
+        let rehearsal: Vec<bool> = runs
+            .iter()
+            .map(|r| r.report().processes.controller.info.law_rehearsal)
+            .collect();
+        let rehearsal = if rehearsal.iter().all(|&x| x) {
+            "on"
+        } else if rehearsal.iter().all(|&x| !x) {
+            "off"
+        } else {
+            "mixed"
+        };
+        s.push_str(&format!(
+            "| {} | {rehearsal} | {} | {} | {} | {} | {} | {floor} | {held} |\n",
+            human(ppid.period_ns()),
+            pair(c(ppid).p50, c(ppid).p99),
+            ratio(gpc),
+            ratio(cgpc),
+            range_us(&rts),
+            range_us(&cheap),
+        ));
+        for r in &runs {
+            let m = &r.report().machine;
+            machines.push(format!(
+                "{} ({} CPUs), kernel {} {}",
+                m.cpu_model, m.cpus, m.kernel, m.preemption
+            ));
+        }
+    }
+    machines.sort();
+    machines.dedup();
+    s.push_str(&format!(
+        "\nGenerated by `pendulum-analyze docs` from {} (each `runs/<law>/report.json` and its cyclictest JSON). Machine: {}.\n",
+        dirs.iter().map(|d| format!("`{d}`")).collect::<Vec<_>>().join(", "),
+        machines.join("; ")
+    ));
     Ok(s)
 }
 

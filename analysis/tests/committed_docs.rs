@@ -29,9 +29,15 @@ fn every_figures_block_of_the_committed_docs_is_its_generators_output() {
             stale.push(f.strip_prefix(root).unwrap().display().to_string());
         }
     }
-    // README (launcher A/B), RECORDING (recorder, serve, server lines), RESULTS (recorder),
+    // README (the claim), USAGE (launcher A/B), RECORDING (recorder, serve, server lines), RESULTS (recorder),
     // the two A/B pages' own (serve: table and lines; recorder)
-    assert!(n >= 8, "only {n} figures blocks in the docs");
+    assert!(n >= 9, "only {n} figures blocks in the docs");
+    // the front page's claim table is one of them
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    assert!(
+        readme.contains("<!-- figures: claim "),
+        "README's claim table is not generated"
+    );
     assert!(
         stale.is_empty(),
         "these docs differ from their generators (run `pendulum-analyze docs` and commit): {stale:?}"
