@@ -172,7 +172,13 @@ fn a_recorder_on_a_full_disk_names_the_file_and_errno_and_the_loop_keeps_its_res
     let disk = SmallDisk::new("rec", "5m");
     let (domain, _) = scratch("full-rec");
     let out = disk.dir.clone();
-    let rec = start_recorder(&domain, &out, &["--chunk-kib", "16", "--flush-ms", "100"]);
+    // uncompressed: 4000 cycles at ~0.9 KB each outgrow the fixed 1 MiB reservation (zstd
+    // chunks, ~0.2 KB per cycle, would fit in it and never meet the full disk)
+    let rec = start_recorder(
+        &domain,
+        &out,
+        &["--chunk-kib", "16", "--flush-ms", "100", "--no-compress"],
+    );
     let (p, c) = spawn_pair(
         &domain,
         &out,
@@ -197,12 +203,18 @@ fn a_recorder_on_a_full_disk_names_the_file_and_errno_and_the_loop_keeps_its_res
         read_json(&out.join("plant.json"))["counters"]["cycles"],
         4000
     );
-    // every state answered, or skipped as stale after a stall of this VM
+    // every state answered, or skipped as stale after a stall of this VM, or never published
+    // (the periods a stalled plant skipped)
     let cc = &read_json(&out.join("controller.json"))["counters"];
-    let seen = ["cycles", "stale_skipped", "lost_samples"]
-        .map(|k| cc[k].as_u64().unwrap())
-        .iter()
-        .sum::<u64>();
+    let seen = [
+        "cycles",
+        "stale_skipped",
+        "lost_samples",
+        "plant_skipped_periods",
+    ]
+    .map(|k| cc[k].as_u64().unwrap())
+    .iter()
+    .sum::<u64>();
     assert!(seen >= 3990, "{cc}");
     let (_, rows) = parse_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
     assert_eq!(rows.len(), 4000);
