@@ -12,7 +12,7 @@
 //! repository's root):
 //!
 //! - `runs DIR`: one row per run directory of DIR (every subdirectory with a `report.json`,
-//!   in name order), the loop's figures from its typed report: cycles, deadline misses, lost
+//!   in name order), the loop's figures from its typed report: period, cycles, deadline misses, lost
 //!   samples; the plant's wake lateness and round trip (p50, p99, max) and the controller's
 //!   state latency (p50, p99), in µs, and compute p50 in ns; the tracking (IAE, final e) and
 //!   whether the pendulum *held* or *fell* (max |e| > 1 rad, as `pendulum-analyze pairs`
@@ -206,7 +206,7 @@ fn fell(r: &Run) -> bool {
 }
 
 /// The columns of a `runs` table, in order.
-pub const RUN_COLUMNS: [Column; 15] = [
+pub const RUN_COLUMNS: [Column; 16] = [
     Column {
         header: "run",
         cell: |r| {
@@ -215,6 +215,10 @@ pub const RUN_COLUMNS: [Column; 15] = [
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default()
         },
+    },
+    Column {
+        header: "period",
+        cell: |r| human(r.period_ns()),
     },
     Column {
         header: "cycles",
