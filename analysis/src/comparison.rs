@@ -33,8 +33,17 @@ pub struct LawRow {
     pub probe: Option<Summary>,
 }
 
+impl LawRow {
+    /// Whether the run's pendulum fell (max |e| > 1 rad, or not finite, as `pairs` counts
+    /// it): its figures are no result.
+    pub fn fell(&self) -> bool {
+        let e = self.run.report().metrics.max_abs_e;
+        !e.is_finite() || e > 1.0
+    }
+}
+
 /// All runs of one comparison.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Comparison {
     /// One row per law, in [`LawKind::ALL`] order.
     pub rows: Vec<LawRow>,

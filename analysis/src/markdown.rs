@@ -129,8 +129,13 @@ impl Comparison {
             };
             let _ = writeln!(
                 s,
-                "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| `{}`{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 r.run.law(),
+                if r.fell() {
+                    " (**the pendulum fell**: no result)"
+                } else {
+                    ""
+                },
                 human_ns(r.compute.p50 as f64),
                 human_ns(r.compute.p99 as f64),
                 human_ns(r.compute.p999 as f64),

@@ -10,8 +10,46 @@ use runtime::report::human_ns;
 use crate::comparison::{Comparison, LawRow};
 
 impl Comparison {
-    /// The verdict paragraph, worded from the numbers of this comparison.
+    /// The verdict paragraph, worded from the numbers of this comparison. A law whose
+    /// pendulum fell is named first and left out of the rest: its figures are no result.
     pub fn verdict(&self) -> String {
+        let fallen: Vec<String> = self
+            .rows
+            .iter()
+            .filter(|r| r.fell())
+            .map(|r| {
+                format!(
+                    "`{}` (max |e| {:.1} rad)",
+                    r.run.law(),
+                    r.run.report().metrics.max_abs_e
+                )
+            })
+            .collect();
+        if fallen.is_empty() {
+            return self.verdict_of_results();
+        }
+        let mut held = self.clone();
+        held.rows.retain(|r| !r.fell());
+        if held.rows.is_empty() {
+            return format!(
+                "Every pendulum fell ({}): no law's figures here are a result.",
+                fallen.join(", ")
+            );
+        }
+        format!(
+            "The pendulum fell with {}: {} no result and left out of this verdict. {}",
+            fallen.join(", "),
+            if fallen.len() == 1 {
+                "its figures are"
+            } else {
+                "their figures are"
+            },
+            held.verdict_of_results()
+        )
+    }
+
+    /// The verdict over rows that are all results.
+    fn verdict_of_results(&self) -> String {
         let period = self.period_ns() as f64;
         let mut s = String::new();
         let Some(ppid) = self.ppid() else {

@@ -59,3 +59,35 @@ fn a_run_whose_pendulum_fell_is_flagged_in_its_row() {
     let ppid = t.lines().find(|l| l.starts_with("| ppid |")).unwrap();
     assert!(ppid.ends_with("| held |"), "{ppid}");
 }
+
+#[test]
+fn a_comparison_leaves_a_fallen_run_out_of_its_verdict_and_marks_its_row() {
+    // docs/results: the earlier round's comparison, whose cgpc fell
+    let t = analysis::docfigs::compare_table(root(), "docs/results").unwrap();
+    assert!(
+        t.lines()
+            .any(|l| l.starts_with("| `cgpc` (**the pendulum fell**: no result) |")),
+        "{t}"
+    );
+    let mut runs = Vec::new();
+    for e in std::fs::read_dir(root().join("docs/results/runs")).unwrap() {
+        runs.push(analysis::run::Run::load(&e.unwrap().path()).unwrap());
+    }
+    let v = analysis::comparison::Comparison::new(runs, None)
+        .unwrap()
+        .verdict();
+    assert!(
+        v.starts_with("The pendulum fell with `cgpc` (max |e| 63.1 rad)"),
+        "{v}"
+    );
+    assert!(
+        !v.contains("33.3×"),
+        "the fallen run's ratio in the verdict: {v}"
+    );
+    // the committed compare.md says the same
+    let md = std::fs::read_to_string(root().join("docs/results/compare.md")).unwrap();
+    assert!(
+        md.contains(&v),
+        "docs/results/compare.md has another verdict"
+    );
+}
