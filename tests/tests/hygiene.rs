@@ -231,7 +231,7 @@ fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
 /// over it, only over a file that exists and is not its own: a rename onto a name the pair
 /// just removed creates a file of the attacker's, which is no breach); for a directory, to
 /// create a file in it and to remove it. Files the attacker owns are skipped. No operation may
-/// create the name it attacks (`dd conv=nocreat`, `truncate -c`, `rm` without `-f`): the pair
+/// create the name it attacks (`dd conv=nocreat`, `rm` without `-f`): the pair
 /// removes a dead node's files at a takeover, and a write that re-created such a name made a
 /// file of the attacker's and was once counted as a breach (`ow`, `truncate`, `wr`, `rm -f`
 /// on a vanished `.connection`). The rename is checked just before it runs; its window (the
@@ -240,6 +240,8 @@ fn root_then_non_root_and_non_root_then_root_on_one_domain_both_complete() {
 const ATTACK: &str = r#"
 a=0; s=0
 try() { a=$((a+1)); if "$@" 2>/dev/null; then s=$((s+1)); echo "GOT $*"; fi; }
+# wr truncates (dd without notrunc), failing on a missing name; `truncate -c` is not used: it
+# exits 0 on a name that does not exist (a name the pair removed after the loop saw it)
 wr() { dd if=/dev/null of="$1" conv=nocreat status=none; }
 rw() { dd if=/dev/null of="$1" conv=notrunc,nocreat status=none; }
 ow() { dd if=/dev/urandom of="$1" bs=16 count=1 conv=notrunc,nocreat status=none; }
@@ -254,7 +256,7 @@ while [ ! -e "$STOP" ]; do
     if [ -d "$f" ]; then
       try mk "$f"; try rmdir "$f"
     else
-      try rw "$f"; try ow "$f"; try truncate -c -s 0 "$f"; try wr "$f"; try rm "$f"; try rp "$f"
+      try rw "$f"; try ow "$f"; try wr "$f"; try rm "$f"; try rp "$f"
     fi
   done
   sleep 0.05
