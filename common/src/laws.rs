@@ -252,6 +252,22 @@ pub struct Actuation {
 }
 
 /// The interface of every law.
+/// The body of a [`ControlLaw::rehearse`]: saves the fields `step` carries from one sample to
+/// the next (Copy values; `observer FIELD` also saves and restores that observer through its
+/// `save`/`restore`), runs `step` (its result kept from the optimiser by `black_box`), and puts
+/// them back, so that the next `step` returns bit for bit what it would have returned without
+/// the rehearsal (`common/tests/identities.rs` checks every law). Every field `step` does not
+/// rewrite from scratch must be listed.
+macro_rules! rehearse_keeping {
+    ($law:ident, $m:ident; $($field:ident),+ $(; observer $obs:ident)?) => {{
+        $(let observed = $law.$obs.save();)?
+        let saved = ($($law.$field,)+);
+        std::hint::black_box($law.step($m));
+        ($($law.$field,)+) = saved;
+        $($law.$obs.restore(observed);)?
+    }};
+}
+
 pub trait ControlLaw: Send + std::fmt::Debug {
     /// Computes u(k) from one measurement and advances the law's internal state (its observer,
     /// its error history) to k + 1. Allocation-free.
@@ -268,7 +284,7 @@ pub trait ControlLaw: Send + std::fmt::Debug {
     ///
     /// The default does nothing, so a law that does not implement it is simply not warmed.
     /// Implement it by saving the fields `step` carries from one sample to the next, calling
-    /// `step`, and restoring them.
+    /// `step`, and restoring them: the laws here do it with `rehearse_keeping!`.
     fn rehearse(&mut self, m: &Measurement) {
         let _ = m;
     }
@@ -475,9 +491,7 @@ impl ControlLaw for Ppid {
         LawKind::Ppid
     }
     fn rehearse(&mut self, m: &Measurement) {
-        let saved = (self.e1, self.e2, self.u);
-        std::hint::black_box(self.step(m));
-        (self.e1, self.e2, self.u) = saved;
+        rehearse_keeping!(self, m; e1, e2, u);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         let x1 = self.back.prev(m.x, u_applied);
@@ -527,9 +541,7 @@ impl ControlLaw for PpidEq {
         LawKind::PpidEq
     }
     fn rehearse(&mut self, m: &Measurement) {
-        let saved = (self.y1, self.y2, self.du1, self.u, self.started);
-        std::hint::black_box(self.step(m));
-        (self.y1, self.y2, self.du1, self.u, self.started) = saved;
+        rehearse_keeping!(self, m; y1, y2, du1, u, started);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         let x1 = self.back.prev(m.x, u_applied);
@@ -614,9 +626,7 @@ impl ControlLaw for PpidBank {
         LawKind::PpidBank
     }
     fn rehearse(&mut self, m: &Measurement) {
-        let saved = (self.e1, self.e2, self.x_prev, self.u);
-        std::hint::black_box(self.step(m));
-        (self.e1, self.e2, self.x_prev, self.u) = saved;
+        rehearse_keeping!(self, m; e1, e2, x_prev, u);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         let x1 = self.back.prev(m.x, u_applied);
@@ -657,10 +667,7 @@ impl ControlLaw for Gpc {
     }
     fn rehearse(&mut self, m: &Measurement) {
         // the other fields are scratch, fully rewritten by every step
-        let saved = (self.obs.save(), self.u);
-        std::hint::black_box(self.step(m));
-        self.obs.restore(saved.0);
-        self.u = saved.1;
+        rehearse_keeping!(self, m; u; observer obs);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         self.obs.resume(m.x, u_applied);
@@ -698,9 +705,7 @@ impl ControlLaw for GpcState {
         LawKind::GpcState
     }
     fn rehearse(&mut self, m: &Measurement) {
-        let saved = (self.x_prev, self.u);
-        std::hint::black_box(self.step(m));
-        (self.x_prev, self.u) = saved;
+        rehearse_keeping!(self, m; x_prev, u);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         (self.x_prev, self.u) = (Some(self.back.prev(m.x, u_applied)), u_applied);
@@ -769,10 +774,7 @@ impl ControlLaw for GpcOnline {
     }
     fn rehearse(&mut self, m: &Measurement) {
         // the other fields are scratch, fully rewritten by every step
-        let saved = (self.obs.save(), self.u);
-        std::hint::black_box(self.step(m));
-        self.obs.restore(saved.0);
-        self.u = saved.1;
+        rehearse_keeping!(self, m; u; observer obs);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         self.obs.resume(m.x, u_applied);
@@ -861,10 +863,7 @@ impl ControlLaw for Cgpc {
     }
     fn rehearse(&mut self, m: &Measurement) {
         // the other fields are scratch, fully rewritten by every step
-        let saved = (self.obs.save(), self.u);
-        std::hint::black_box(self.step(m));
-        self.obs.restore(saved.0);
-        self.u = saved.1;
+        rehearse_keeping!(self, m; u; observer obs);
     }
     fn resume(&mut self, m: &Measurement, u_applied: f64) {
         self.obs.resume(m.x, u_applied);
