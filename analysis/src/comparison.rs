@@ -37,8 +37,7 @@ impl LawRow {
     /// Whether the run's pendulum fell (max |e| > 1 rad, or not finite, as `pairs` counts
     /// it): its figures are no result.
     pub fn fell(&self) -> bool {
-        let e = self.run.report().metrics.max_abs_e;
-        !e.is_finite() || e > 1.0
+        self.run.fell()
     }
 }
 

@@ -212,11 +212,6 @@ fn rtt(r: &Run) -> &Summary {
     &plant(r).histograms.round_trip_ns
 }
 
-fn fell(r: &Run) -> bool {
-    let e = r.report().metrics.max_abs_e;
-    !e.is_finite() || e > 1.0
-}
-
 /// The columns of a `runs` table, in order.
 pub const RUN_COLUMNS: [Column; 16] = [
     Column {
@@ -287,7 +282,7 @@ pub const RUN_COLUMNS: [Column; 16] = [
     Column {
         header: "pendulum",
         cell: |r| {
-            if fell(r) {
+            if r.fell() {
                 format!(
                     "**fell** (max abs e {:.1} rad): no result",
                     r.report().metrics.max_abs_e
@@ -496,11 +491,11 @@ pub fn roundtrip_table(root: &Path, dirs: &[String]) -> Result<String> {
         let all_runs = comparison_runs(root, dir)?;
         let fallen: Vec<&str> = all_runs
             .iter()
-            .filter(|r| fell(r))
+            .filter(|r| r.fell())
             .map(|r| r.law().name())
             .collect();
         // a fallen pendulum is no result: its run is left out of the ranges
-        let runs: Vec<Run> = all_runs.iter().filter(|r| !fell(r)).cloned().collect();
+        let runs: Vec<Run> = all_runs.iter().filter(|r| !r.fell()).cloned().collect();
         if runs.is_empty() {
             bail!("{dir}: every pendulum fell");
         }
@@ -563,20 +558,10 @@ pub fn claim_table(root: &Path, dirs: &[String]) -> Result<String> {
     );
     let mut machines = Vec::new();
     for dir in dirs {
-        let runs_dir = root.join(dir).join("runs");
-        let mut runs = Vec::new();
-        for law in common::LawKind::ALL {
-            let d = runs_dir.join(law.name());
-            if d.join("report.json").is_file() {
-                runs.push(Run::load(&d)?);
-            }
-        }
+        let runs = comparison_runs(root, dir)?;
         let by = |name: &str| runs.iter().find(|r| r.law().name() == name);
         let (Some(ppid), Some(gpc), Some(cgpc)) = (by("ppid"), by("gpc"), by("cgpc")) else {
-            bail!(
-                "{}: needs the runs of ppid, gpc and cgpc",
-                runs_dir.display()
-            );
+            bail!("{dir}/runs: needs the runs of ppid, gpc and cgpc");
         };
         let c = |r: &Run| r.report().histograms.compute_ns;
         let ratio = |r: &Run| {
@@ -622,7 +607,7 @@ pub fn claim_table(root: &Path, dirs: &[String]) -> Result<String> {
         };
         let fallen: Vec<&str> = runs
             .iter()
-            .filter(|r| fell(r))
+            .filter(|r| r.fell())
             .map(|r| r.law().name())
             .collect();
         let held = if fallen.is_empty() {
@@ -630,20 +615,10 @@ pub fn claim_table(root: &Path, dirs: &[String]) -> Result<String> {
         } else {
             format!("**fell: {}** (no result)", fallen.join(", "))
         };
-        let rehearsal: Vec<bool> = runs
-            .iter()
-            .map(|r| r.report().processes.controller.info.law_rehearsal)
-            .collect();
-        let rehearsal = if rehearsal.iter().all(|&x| x) {
-            "on"
-        } else if rehearsal.iter().all(|&x| !x) {
-            "off"
-        } else {
-            "mixed"
-        };
         s.push_str(&format!(
-            "| {} | {rehearsal} | {} | {} | {} | {} | {} | {floor} | {held} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {floor} | {held} |\n",
             human(ppid.period_ns()),
+            rehearsal_of(&runs),
             pair(c(ppid).p50, c(ppid).p99),
             ratio(gpc),
             ratio(cgpc),

@@ -116,6 +116,13 @@ impl Run {
         &self.report
     }
 
+    /// Whether the run's pendulum fell: max |e| over 1 rad, or not finite (as `pairs` counts
+    /// it). Its figures are no result.
+    pub fn fell(&self) -> bool {
+        let e = self.report.metrics.max_abs_e;
+        !e.is_finite() || e > 1.0
+    }
+
     /// The run directory.
     pub fn dir(&self) -> &Path {
         &self.dir
