@@ -15,10 +15,8 @@ use clap::Parser;
 use common::Metrics;
 use runtime::cli::{InitialFlags, ModelFlags, RtFlags, UsageError, bounded};
 use runtime::events::EventRing;
-use runtime::report::{
-    PlantHistograms, PlantInfo, PlantReport, SupervisorReport, prepare_out_dir,
-    write_histograms_into,
-};
+use runtime::report::{PlantHistograms, PlantInfo, PlantReport, SupervisorReport};
+use runtime::results::write_histograms_into;
 use runtime::results::{Need, Results};
 
 /// The plant of pendulum-rt: simulates the pendulum on an absolute-time schedule, publishes
@@ -292,197 +290,249 @@ fn event_printer(
         .expect("spawning the event printer")
 }
 
-/// Runs the plant for the parsed command line. `Ok(true)`: the run ended with the controller
-/// lost (exit status 3). Once the loop has run, the results are written whatever its end (a
-/// loop error included), then the error is returned.
+/// Runs the plant for the parsed command line through the one process shell
+/// ([`runtime::shell::run_process`]). `Ok(true)`: the run ended with the controller lost (exit
+/// status 3). Once the loop has run, the results are written whatever its end (a loop error
+/// included), then the error is returned.
 pub fn run(cli: Cli) -> Result<bool> {
-    // from here on SIGINT/SIGTERM only set a flag: the run stops cleanly at any moment
-    runtime::transport::install_termination_handler()?;
-    // everything the user can get wrong is checked before shared memory is touched
-    let cfg = config(&cli)?;
-    prepare_out_dir(&cli.out).map_err(|e| UsageError(format!("{e:#}")))?;
-    let need = results_need(&cfg, !cli.no_probe);
-    if cli.check {
-        // the same refusal as the reservation's, without creating the files
-        runtime::results::check_free(&cli.out, "plant", &need)?;
-        return Ok(false);
-    }
-    // the results' disk space, reserved before shared memory is touched (runtime::results)
-    let mut results = Results::reserve(&cli.out, "plant", &need)?;
-    // /dev/shm must hold every segment this process maps, before one is touched; a SIGBUS
-    // that still comes (set-up or loop) is one line
-    runtime::shm::check_need(&cli.rt.domain, size_of::<common::wire::StateSample>())?;
-    runtime::shm::install_sigbus_handler("plant-proc").context("installing the SIGBUS handler")?;
+    runtime::shell::run_process(PlantRun {
+        cli,
+        cfg: None,
+        progress: Arc::new(Progress::default()),
+        ring: Arc::new(EventRing::default()),
+        t0: Arc::new(std::sync::atomic::AtomicU64::new(0)),
+        printer: None,
+        printer_done: Arc::new(AtomicBool::new(false)),
+        done: Arc::new(AtomicBool::new(false)),
+        probe: None,
+        probe_result: None,
+    })
+}
 
-    let mut facts = runtime::lifecycle::rt_startup("plant", &cli.rt.request());
-    facts.seccomp = !cli.rt.no_seccomp;
-    let ports = runtime::transport::PlantPorts::new(&cli.rt.domain)
-        .with_context(|| format!("opening the plant's ports in domain {:?}", cli.rt.domain))?;
-    let cleaned = ports.startup_cleanup();
-    let progress = Arc::new(Progress::default());
-    let ring = Arc::new(EventRing::default());
-    let mut lp = PlantLoop::new(cfg.clone(), ports, Arc::clone(&progress), Arc::clone(&ring))?;
-    let t0_shared = Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let on_loss_line = match cfg.on_loss {
-        OnLoss::Ramp => format!("ramp to zero over {} ms (--on-loss ramp)", cli.ramp_ms),
-        other => format!("{} (--on-loss {})", other.name(), other.name()),
-    };
-    let printer_done = Arc::new(AtomicBool::new(false));
-    let printer = event_printer(
-        Arc::clone(&ring),
-        format!(
-            "model {}, w0 = {} rad/s, period {} ms",
-            cfg.plant.model.name(),
-            cfg.plant.omega0,
-            cfg.period_ns as f64 / 1e6
-        ),
-        Arc::clone(&t0_shared),
-        Arc::clone(&printer_done),
-        on_loss_line,
-    );
-    let done = Arc::new(AtomicBool::new(false));
-    let mut probe = None;
-    let outcome = runtime::lifecycle::drive(
-        &mut facts,
-        &mut lp,
-        cleaned,
-        &cli.rt.domain,
-        "controller",
-        cli.peer_timeout_s,
-        |lp| {
-            let t0 = runtime::clock::now_ns() + (cli.start_delay_ms * 1e6) as u64;
-            t0_shared.store(t0, Ordering::Relaxed);
-            lp.start_at(t0)?;
-            if !cli.no_probe {
-                probe = Some(Probe::start(
-                    cli.rt.request(),
-                    t0,
-                    cfg.period_ns,
-                    cfg.cycles,
-                    cfg.capacity,
-                )?);
-            }
-            if cli.progress_s > 0.0 {
-                progress_thread(
-                    Arc::clone(&progress),
-                    cli.progress_s,
-                    cfg.cycles,
-                    Arc::clone(&done),
-                );
-            }
-            Ok(())
-        },
-    );
-    done.store(true, Ordering::Relaxed);
-    printer_done.store(true, Ordering::Release);
-    let _ = printer.join();
-    let probe = probe.and_then(Probe::finish);
-    let mut outcome = outcome?;
-    let watch = outcome.watch.take();
-    let controller_died = watch.as_ref().is_some_and(|w| w.peer_died());
-    // when the watch last saw a controller process end (CLOCK_MONOTONIC ns, 0: never)
-    let controller_end_noticed_ns = watch.as_ref().map_or(0, |w| {
-        w.events()
-            .last_end_ns
-            .load(std::sync::atomic::Ordering::Relaxed)
-    });
-    // a controller process seen in this host's registry (none: it ran behind a bridge)
-    let controller_on_this_host = watch.as_ref().is_none_or(|w| w.events().peer_found_here());
-    drop(watch);
-    let ended_lost = lp.controller_lost();
-    let (interrupted, loop_error) = match outcome.end {
-        None => (true, None),
-        Some(Ok(signal)) => (signal, None),
-        Some(Err(e)) => (false, Some(e)),
-    };
+/// The plant as a [`runtime::shell::Process`]: its flags, its loop and its helper threads (the
+/// event printer, the progress line, the wake probe).
+struct PlantRun {
+    cli: Cli,
+    /// The checked configuration ([`runtime::shell::Process::setup`]).
+    cfg: Option<PlantConfig>,
+    progress: Arc<Progress>,
+    ring: Arc<EventRing>,
+    /// The loop's start time, for the event printer (CLOCK_MONOTONIC ns; 0 until it starts).
+    t0: Arc<std::sync::atomic::AtomicU64>,
+    printer: Option<std::thread::JoinHandle<()>>,
+    printer_done: Arc<AtomicBool>,
+    /// Ends the progress thread.
+    done: Arc<AtomicBool>,
+    probe: Option<Probe>,
+    probe_result: Option<(runtime::hist::Hist, runtime::RtGranted)>,
+}
 
-    // results, off the real-time path, whatever the loop's end: the small JSON first, every
-    // file attempted, each failure one line (runtime::results)
-    let out = &cli.out;
-    let mut hists: Vec<&runtime::hist::Hist> = lp.hist_list().to_vec();
-    if let Some((h, _)) = &probe {
-        hists.push(h);
+impl PlantRun {
+    fn cfg(&self) -> &PlantConfig {
+        self.cfg.as_ref().expect("setup ran")
     }
-    let c = lp.counters;
-    let records: Vec<common::Record> = lp.trace.iter().map(|r| r.rec).collect();
-    let metrics = Metrics::from_records(&records, cfg.plant.ts);
-    let h = &lp.hists;
-    let histograms = PlantHistograms {
-        wake_lateness_ns: h.wake_lateness.summary(),
-        period_jitter_ns: h.period_jitter.summary(),
-        torque_latency_ns: h.torque_latency.summary(),
-        round_trip_ns: h.round_trip.summary(),
-        probe_wake_lateness_ns: probe.as_ref().map(|(h, _)| h.summary()),
-    };
-    let info = PlantInfo {
-        model: cfg.plant.model.name().into(),
-        plant: cfg.kind.name().into(),
-        omega0: cfg.plant.omega0,
-        period_ns: cfg.period_ns,
-        torque_deadline_ns: cfg.torque_deadline_ns,
-        safe_torque: cfg.safe_torque.name().into(),
-        rehearsal_ns: cfg.rehearsal_ns,
-        x0: cfg.x0,
-        metrics,
-        probe_rt: probe.as_ref().map(|(_, g)| g.clone()),
-        controller_died,
-        incarnation: format!("{:016x}", cfg.incarnation),
-        supervisor: SupervisorReport {
-            controller_losses: c.controller_losses,
-            takeovers: c.takeovers,
-            takeover_torque_step_max: lp.supervisor_counts().takeover_step_max,
-            loss_detect_ms_max: lp.supervisor_counts().loss_detect_ns_max as f64 / 1e6,
-            safe_state_cycles: c.safe_state_cycles,
-            saturated_cycles: c.saturated_cycles,
-            torque_limit: cfg.torque_limit,
-            on_loss: cfg.on_loss.name().into(),
-            controller_loss_ms: cfg.controller_loss_ns as f64 / 1e6,
-            ramp_ms: cfg.ramp_ns as f64 / 1e6,
-            ended_lost,
-            controller_end_noticed_ns,
-            refusals: c.refusals,
-            events: lp.events.clone(),
-        },
-        controller_on_this_host,
-    };
-    let report = PlantReport::new(facts, c, histograms, outcome.time, interrupted, info);
-    results.write_json("plant.json", &report);
-    runtime::config::write_resolved_into(&mut results, "plant");
-    write_histograms_into(&mut results, &hists);
-    results.write("trace.csv", trace_csv(&lp.trace).as_bytes());
-    for f in results.failures() {
-        eprintln!("plant-proc: error: {f}");
+}
+
+impl runtime::shell::Process for PlantRun {
+    const NAME: &'static str = "plant";
+    const PEER: &'static str = "controller";
+    const PROGRAM: &'static str = "plant-proc";
+    type Loop = PlantLoop;
+    type Exit = bool;
+
+    fn setup(&mut self) -> Result<runtime::shell::Setup> {
+        let cfg = config(&self.cli)?;
+        let need = results_need(&cfg, !self.cli.no_probe);
+        self.cfg = Some(cfg);
+        Ok(runtime::shell::Setup {
+            rt: self.cli.rt.clone(),
+            out: self.cli.out.clone(),
+            check: self.cli.check,
+            peer_timeout_s: self.cli.peer_timeout_s,
+            sample_bytes: size_of::<common::wire::StateSample>(),
+            need,
+        })
     }
-    if ended_lost {
+
+    fn open(&mut self) -> Result<(PlantLoop, runtime::transport::CleanupReport)> {
+        let cfg = self.cfg().clone();
+        let ports =
+            runtime::transport::PlantPorts::new(&self.cli.rt.domain).with_context(|| {
+                format!(
+                    "opening the plant's ports in domain {:?}",
+                    self.cli.rt.domain
+                )
+            })?;
+        let cleaned = ports.startup_cleanup();
+        let lp = PlantLoop::new(
+            cfg.clone(),
+            ports,
+            Arc::clone(&self.progress),
+            Arc::clone(&self.ring),
+        )?;
+        let on_loss_line = match cfg.on_loss {
+            OnLoss::Ramp => format!("ramp to zero over {} ms (--on-loss ramp)", self.cli.ramp_ms),
+            other => format!("{} (--on-loss {})", other.name(), other.name()),
+        };
+        self.printer = Some(event_printer(
+            Arc::clone(&self.ring),
+            format!(
+                "model {}, w0 = {} rad/s, period {} ms",
+                cfg.plant.model.name(),
+                cfg.plant.omega0,
+                cfg.period_ns as f64 / 1e6
+            ),
+            Arc::clone(&self.t0),
+            Arc::clone(&self.printer_done),
+            on_loss_line,
+        ));
+        Ok((lp, cleaned))
+    }
+
+    fn prepare(&mut self, lp: &mut PlantLoop) -> Result<()> {
+        let cfg = self.cfg().clone();
+        let t0 = runtime::clock::now_ns() + (self.cli.start_delay_ms * 1e6) as u64;
+        self.t0.store(t0, Ordering::Relaxed);
+        lp.start_at(t0)?;
+        if !self.cli.no_probe {
+            self.probe = Some(Probe::start(
+                self.cli.rt.request(),
+                t0,
+                cfg.period_ns,
+                cfg.cycles,
+                cfg.capacity,
+            )?);
+        }
+        if self.cli.progress_s > 0.0 {
+            progress_thread(
+                Arc::clone(&self.progress),
+                self.cli.progress_s,
+                cfg.cycles,
+                Arc::clone(&self.done),
+            );
+        }
+        Ok(())
+    }
+
+    fn stopped(&mut self, _lp: &mut PlantLoop) {
+        self.done.store(true, Ordering::Relaxed);
+        self.printer_done.store(true, Ordering::Release);
+        if let Some(p) = self.printer.take() {
+            let _ = p.join();
+        }
+        self.probe_result = self.probe.take().and_then(Probe::finish);
+    }
+
+    fn signalled(end: &bool) -> bool {
+        *end
+    }
+
+    fn write_report(
+        &mut self,
+        lp: &mut PlantLoop,
+        facts: runtime::lifecycle::ProcessFacts,
+        time: runtime::lifecycle::LoopTime,
+        ended: &runtime::shell::Ended,
+        results: &mut Results,
+    ) -> Result<()> {
+        let cfg = self.cfg();
+        let probe = &self.probe_result;
+        let c = lp.counters;
+        let records: Vec<common::Record> = lp.trace.iter().map(|r| r.rec).collect();
+        let metrics = Metrics::from_records(&records, cfg.plant.ts);
+        let h = &lp.hists;
+        let histograms = PlantHistograms {
+            wake_lateness_ns: h.wake_lateness.summary(),
+            period_jitter_ns: h.period_jitter.summary(),
+            torque_latency_ns: h.torque_latency.summary(),
+            round_trip_ns: h.round_trip.summary(),
+            probe_wake_lateness_ns: probe.as_ref().map(|(h, _)| h.summary()),
+        };
+        let info = PlantInfo {
+            model: cfg.plant.model.name().into(),
+            plant: cfg.kind.name().into(),
+            omega0: cfg.plant.omega0,
+            period_ns: cfg.period_ns,
+            torque_deadline_ns: cfg.torque_deadline_ns,
+            safe_torque: cfg.safe_torque.name().into(),
+            rehearsal_ns: cfg.rehearsal_ns,
+            x0: cfg.x0,
+            metrics,
+            probe_rt: probe.as_ref().map(|(_, g)| g.clone()),
+            controller_died: ended.peer_died,
+            incarnation: format!("{:016x}", cfg.incarnation),
+            supervisor: SupervisorReport {
+                controller_losses: c.controller_losses,
+                takeovers: c.takeovers,
+                takeover_torque_step_max: lp.supervisor_counts().takeover_step_max,
+                loss_detect_ms_max: lp.supervisor_counts().loss_detect_ns_max as f64 / 1e6,
+                safe_state_cycles: c.safe_state_cycles,
+                saturated_cycles: c.saturated_cycles,
+                torque_limit: cfg.torque_limit,
+                on_loss: cfg.on_loss.name().into(),
+                controller_loss_ms: cfg.controller_loss_ns as f64 / 1e6,
+                ramp_ms: cfg.ramp_ns as f64 / 1e6,
+                ended_lost: lp.controller_lost(),
+                controller_end_noticed_ns: ended.peer_end_noticed_ns,
+                refusals: c.refusals,
+                events: lp.events.clone(),
+            },
+            controller_on_this_host: ended.peer_on_this_host,
+        };
+        let report = PlantReport::new(facts, c, histograms, time, ended.interrupted, info);
+        results.write_json("plant.json", &report);
+        Ok(())
+    }
+
+    fn write_data(&mut self, lp: &mut PlantLoop, results: &mut Results) {
+        let mut hists: Vec<&runtime::hist::Hist> = lp.hist_list().to_vec();
+        if let Some((h, _)) = &self.probe_result {
+            hists.push(h);
+        }
+        write_histograms_into(results, &hists);
+        results.write("trace.csv", trace_csv(&lp.trace).as_bytes());
+    }
+
+    fn summary(&self, lp: &PlantLoop, ended: &runtime::shell::Ended) {
+        let c = lp.counters;
+        if lp.controller_lost() {
+            eprintln!(
+                "plant-proc: warning: the run ended with the controller lost: {} cycles applied the safe state ({}); exit status 3",
+                c.safe_state_cycles,
+                self.cfg().on_loss.name()
+            );
+        }
         eprintln!(
-            "plant-proc: warning: the run ended with the controller lost: {} cycles applied the safe state ({}); exit status 3",
-            c.safe_state_cycles,
-            cfg.on_loss.name()
+            "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns ({} periods skipped), {} controller losses, {} takeovers, {} saturated{}; results in {}",
+            c.cycles,
+            c.deadline_misses,
+            c.lost_samples,
+            c.rejected_samples,
+            c.overruns,
+            c.skipped_periods,
+            c.controller_losses,
+            c.takeovers,
+            c.saturated_cycles,
+            if ended.interrupted {
+                " (interrupted)"
+            } else {
+                ""
+            },
+            self.cli.out.display()
         );
     }
-    eprintln!(
-        "plant-proc: {} cycles, {} deadline misses, {} lost, {} rejected, {} overruns ({} periods skipped), {} controller losses, {} takeovers, {} saturated{}; results in {}",
-        c.cycles,
-        c.deadline_misses,
-        c.lost_samples,
-        c.rejected_samples,
-        c.overruns,
-        c.skipped_periods,
-        c.controller_losses,
-        c.takeovers,
-        c.saturated_cycles,
-        if interrupted { " (interrupted)" } else { "" },
-        out.display()
-    );
-    if let Some(e) = loop_error {
-        return Err(e.context(format!(
+
+    fn loop_failed(&self, lp: &PlantLoop, e: anyhow::Error) -> anyhow::Error {
+        e.context(format!(
             "the plant's loop failed after {} cycles (its results are in {})",
-            c.cycles,
-            out.display()
-        )));
+            lp.counters.cycles,
+            self.cli.out.display()
+        ))
     }
-    results.finish()?;
-    Ok(ended_lost)
+
+    fn exit(&self, lp: &PlantLoop, _ended: &runtime::shell::Ended) -> Result<bool> {
+        Ok(lp.controller_lost())
+    }
 }
 
 /// Upper bounds of every file the plant writes (see [`runtime::results`]): its JSON report

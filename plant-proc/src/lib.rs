@@ -208,22 +208,6 @@ pub struct PlantConfig {
     pub fail_at_cycle: u64,
 }
 
-/// One row of `trace.csv`.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct TraceRow {
-    /// The values at time k (r, u, Δu and the QP figures from the controller's answer).
-    pub rec: Record,
-    /// The torque missed its deadline and the safe torque was applied.
-    pub miss: bool,
-    /// The controller was lost: the safe state was applied.
-    pub lost: bool,
-    /// The torque was clamped to the actuator limit.
-    pub saturated: bool,
-    /// A period skipped after a stall (module docs): simulated with the torque held, its
-    /// state never published.
-    pub skipped: bool,
-}
-
 /// Names of the plant loop's histograms (their `.hgrm`/`.hlog` files): wake lateness, period
 /// jitter, torque latency, round trip. The probe's is [`probe::HIST_NAME`].
 pub const HIST_NAMES: [&str; 4] = [
@@ -233,17 +217,7 @@ pub const HIST_NAMES: [&str; 4] = [
     "round_trip_ns",
 ];
 
-/// Header of `trace.csv`: one row per cycle k of the plant's loop. `k` the cycle; `t` = k·Ts
-/// (s); `r` the reference and `y` the measured output (rad); `u` the torque applied over the
-/// cycle (N·m, after the actuator clamp or the safe torque/state); `du` = u(k) − u(k−1) (N·m);
-/// `theta` (rad) and `theta_dot` (rad/s) the plant's state published at k; `qp_sweeps` the
-/// controller's Hildreth sweeps for this sample (a count; 0 for laws without a QP);
-/// `qp_limit_hit`, `miss` (the torque missed its deadline: one row per `deadline_misses`, never
-/// a row of the safe state), `lost` (the controller was lost),
-/// `saturated` (the torque was clamped) and `skipped` (a period skipped after a stall, its
-/// state never published: the torque held) are 0 or 1. The README, "Metrics", lists them too.
-pub const TRACE_HEADER: &str =
-    "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss,lost,saturated,skipped";
+pub use runtime::trace::{TRACE_HEADER, TraceRow, trace_csv};
 
 /// Live counters another thread may read (progress display); relaxed atomics, no lock.
 #[derive(Debug, Default)]
@@ -844,22 +818,6 @@ impl PlantLoop {
     pub fn config(&self) -> &PlantConfig {
         &self.cfg
     }
-}
-
-/// Formats the trace as CSV ([`TRACE_HEADER`]); floats round-trip exactly.
-pub fn trace_csv(rows: &[TraceRow]) -> String {
-    let mut s = String::with_capacity(rows.len() * 170 + 100);
-    s.push_str(TRACE_HEADER);
-    s.push('\n');
-    for r in rows {
-        common::sim::csv_row(&r.rec, &mut s);
-        for b in [r.miss, r.lost, r.saturated, r.skipped] {
-            s.push(',');
-            s.push(if b { '1' } else { '0' });
-        }
-        s.push('\n');
-    }
-    s
 }
 
 /// How often the plant repeats its hello (a rehearsal of cycle 0) to a controller behind a

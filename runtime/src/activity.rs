@@ -22,53 +22,7 @@ use std::fs::File;
 use std::os::fd::AsRawFd;
 use std::os::unix::fs::FileExt;
 
-use serde::{Deserialize, Serialize};
-
-/// Counters of the calling thread between two instants. All are event counts of the kernel
-/// for that one thread (other threads of the process are not included).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields)]
-pub struct ThreadActivity {
-    /// `read`-family system calls (`read`, `readv`, `pread64`, `preadv`; `syscr` of
-    /// `/proc/thread-self/io`).
-    pub read_syscalls: u64,
-    /// `write`-family system calls (`write`, `writev`, `pwrite64`, `pwritev`; `syscw`). Printing
-    /// anything counts here.
-    pub write_syscalls: u64,
-    /// Bytes passed to `read`-family calls (`rchar`), from any file, pipe or terminal.
-    pub bytes_read: u64,
-    /// Bytes passed to `write`-family calls (`wchar`).
-    pub bytes_written: u64,
-    /// Minor page faults (`ru_minflt`): a page mapped without I/O. With `mlockall` and the
-    /// pre-faulted stack and pool these should be 0 in steady state.
-    pub minor_faults: u64,
-    /// Major page faults (`ru_majflt`): a page read from disk.
-    pub major_faults: u64,
-    /// Voluntary context switches (`ru_nvcsw`): every blocking sleep or wait (one or more per
-    /// cycle is expected).
-    pub voluntary_switches: u64,
-    /// Involuntary context switches (`ru_nivcsw`): the thread was preempted (by a
-    /// higher-priority thread, RT throttling or the tick of a non-RT policy).
-    pub involuntary_switches: u64,
-}
-
-impl ThreadActivity {
-    fn minus(self, o: Self) -> Self {
-        Self {
-            read_syscalls: self.read_syscalls.saturating_sub(o.read_syscalls),
-            write_syscalls: self.write_syscalls.saturating_sub(o.write_syscalls),
-            bytes_read: self.bytes_read.saturating_sub(o.bytes_read),
-            bytes_written: self.bytes_written.saturating_sub(o.bytes_written),
-            minor_faults: self.minor_faults.saturating_sub(o.minor_faults),
-            major_faults: self.major_faults.saturating_sub(o.major_faults),
-            voluntary_switches: self.voluntary_switches.saturating_sub(o.voluntary_switches),
-            involuntary_switches: self
-                .involuntary_switches
-                .saturating_sub(o.involuntary_switches),
-        }
-    }
-}
+pub use runfiles::facts::ThreadActivity;
 
 /// The I/O part of a snapshot and the length of the one `read` that produced it.
 #[derive(Debug, Clone, Copy)]

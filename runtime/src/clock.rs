@@ -5,7 +5,7 @@
 //! Periodic loops sleep to an absolute deadline with [`sleep_until_ns`] (no drift, unlike a
 //! relative sleep).
 
-use serde::{Deserialize, Serialize};
+pub use runfiles::facts::TimerOverhead;
 
 const NS_PER_S: u64 = 1_000_000_000;
 
@@ -70,23 +70,6 @@ pub fn sleep_until_ns(deadline_ns: u64) -> SleepOutcome {
     }
 }
 
-/// The cost of one timestamp: the difference between two back-to-back [`now_ns`] calls, in ns
-/// (`CLOCK_MONOTONIC`). Report it beside every duration measured with two timestamps (e.g.
-/// compute time), since such a duration includes one timestamp's cost.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields)]
-pub struct TimerOverhead {
-    /// Number of back-to-back pairs measured.
-    pub samples: usize,
-    /// Smallest difference of a pair (ns).
-    pub min_ns: u64,
-    /// Median difference of a pair (ns).
-    pub p50_ns: u64,
-    /// Largest difference of a pair (ns); includes any preemption that hit a pair.
-    pub max_ns: u64,
-}
-
 /// Measures [`TimerOverhead`] over `samples` back-to-back [`now_ns`] pairs (at least 1).
 /// Allocates a buffer of `samples` values: call it before the RT loop.
 pub fn timer_overhead(samples: usize) -> TimerOverhead {
@@ -135,11 +118,7 @@ pub fn realtime_ns() -> u64 {
     clock_ns(libc::CLOCK_REALTIME)
 }
 
-/// The current wall-clock time as the results files store it (`start_time`, `end_time`):
-/// UTC, RFC 3339, whole seconds.
-pub fn utc_now() -> String {
-    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
-}
+pub use runfiles::utc_now;
 
 #[cfg(test)]
 mod tests {

@@ -19,18 +19,19 @@ pub mod clock;
 pub mod config;
 pub mod events;
 pub mod files;
-pub mod hist;
 pub mod iox2log;
 pub mod lifecycle;
 pub mod liveness;
-pub mod report;
 pub mod results;
 pub mod rt;
 pub mod rtalloc;
 pub mod seccomp;
+pub mod shell;
 pub mod shm;
-pub mod trace;
 pub mod transport;
+
+// The run directory's data (crate `runfiles`), under the paths the processes have always used.
+pub use runfiles::{hist, report, trace};
 
 pub use clock::{
     SleepOutcome, TimerOverhead, now_ns, sleep_until_ns, thread_cpu_ns, timer_overhead,

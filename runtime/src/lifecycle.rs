@@ -25,29 +25,9 @@ use std::time::Duration;
 
 use anyhow::Result;
 
-use crate::clock::TimerOverhead;
 use crate::liveness::{PeerEvents, PeerWatch};
-use crate::rt::RtGranted;
 
-/// What a process knows about itself at the end of a run, besides its measurements.
-#[derive(Debug, Clone)]
-pub struct ProcessFacts {
-    /// `"plant"` or `"controller"`.
-    pub process: &'static str,
-    /// RT set-up as granted.
-    pub rt: RtGranted,
-    /// Timer overhead measured at start-up.
-    pub timer_overhead: TimerOverhead,
-    /// Dead nodes cleaned at start-up.
-    pub stale_nodes_cleaned: u64,
-    /// The process's command line (argv).
-    pub cmdline: Vec<String>,
-    /// When the RT start-up began, UTC, RFC 3339.
-    pub start_time: String,
-    /// Whether the loop thread is to run under the seccomp allow-list ([`crate::seccomp`]);
-    /// `true` unless the process was given `--no-seccomp`.
-    pub seccomp: bool,
-}
+pub use runfiles::facts::{LoopTime, ProcessFacts};
 
 /// The start-up both processes share, before their ports exist: applies the RT request,
 /// prints each refused privilege as a warning, pre-faults the stack and the allocator pool,
@@ -101,21 +81,6 @@ pub fn await_peer(
         anyhow::bail!("no {peer} connected to domain {domain:?} within {timeout_s} s");
     }
     Ok(interrupted)
-}
-
-/// Wall and thread-CPU time of a loop, and what the kernel counted for the loop thread
-/// ([`crate::activity`]), for the process report's `loop_*` fields. All zero when the loop did
-/// not run.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct LoopTime {
-    /// Wall time of the loop, ns (CLOCK_MONOTONIC).
-    pub wall_ns: u64,
-    /// CPU time of the loop thread, ns (CLOCK_THREAD_CPUTIME_ID).
-    pub cpu_ns: u64,
-    /// The kernel's counters for the loop thread over the loop (`None` where unavailable).
-    pub activity: Option<crate::activity::ThreadActivity>,
-    /// Whether the loop ran under the seccomp allow-list (the filter was installed).
-    pub seccomp: bool,
 }
 
 /// The real-time section of a loop thread, as a guard. [`RtSection::enter`] (on the loop

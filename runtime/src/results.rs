@@ -170,6 +170,11 @@ pub fn release_unused(f: &File, used: u64, reserved: u64) {
     }
 }
 
+/// Fault injection for the tests: the write of the results file this variable names fails
+/// (`PENDULUM_RT_FAIL_WRITE=trace.csv`), as a full or failing disk would fail it, so that a
+/// test can find the other files written all the same.
+pub const FAIL_WRITE_ENV: &str = "PENDULUM_RT_FAIL_WRITE";
+
 /// A run directory whose results files are reserved (see the [module docs](self)).
 #[derive(Debug)]
 pub struct Results {
@@ -247,6 +252,11 @@ impl Results {
             .find(|(n, _)| n == name)
             .map(|(_, b)| *b);
         let attempt = || -> std::io::Result<()> {
+            if std::env::var_os(FAIL_WRITE_ENV).is_some_and(|v| v == name) {
+                return Err(std::io::Error::other(format!(
+                    "failure injected by {FAIL_WRITE_ENV}"
+                )));
+            }
             let mut f = match reserved {
                 // the reserved file: written from offset 0 into its blocks (its size is 0)
                 Some(_) => OpenOptions::new().write(true).open(&path)?,
@@ -315,6 +325,20 @@ impl Drop for Results {
             if !self.written.contains(name) {
                 let _ = std::fs::remove_file(self.dir.join(name));
             }
+        }
+    }
+}
+
+/// Writes the `.hgrm` and `.hlog` of each histogram into `results` (each file attempted; the
+/// failures are recorded there).
+pub fn write_histograms_into(results: &mut Results, hists: &[&crate::hist::Hist]) {
+    for h in hists {
+        results.write(&format!("{}.hgrm", h.name()), h.hgrm_string().as_bytes());
+        match crate::hist::hlog_set_bytes(&[h]) {
+            Ok(b) => {
+                results.write(&format!("{}.hlog", h.name()), &b);
+            }
+            Err(e) => results.failed(format!("building {}.hlog: {e:#}", h.name())),
         }
     }
 }

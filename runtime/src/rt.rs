@@ -9,6 +9,8 @@ use thread_priority::{
     RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
 };
 
+pub use runfiles::facts::{MachineInfo, RtGranted};
+
 /// What the process asks for. Every field is optional: `None`/`false` leaves the current
 /// setting alone.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -23,41 +25,6 @@ pub struct RtRequest {
     /// Hold the CPU wake-up latency target (PM QoS, `/dev/cpu_dma_latency`) at this many µs
     /// for the whole process: [`hold_cpu_dma_latency`]. `None`: leave it alone.
     pub cpu_dma_latency_us: Option<u32>,
-}
-
-/// What is in force after [`apply`], read back from the kernel for the calling thread.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields)]
-pub struct RtGranted {
-    /// Scheduling policy read back with `sched_getscheduler`: `"SCHED_FIFO"`, `"SCHED_RR"`,
-    /// `"SCHED_OTHER"`, `"SCHED_BATCH"`, `"SCHED_IDLE"`, `"SCHED_DEADLINE"` or `"UNKNOWN(n)"`.
-    pub policy: String,
-    /// Static priority read back with `sched_getparam` (0 for the non-RT policies, -1 if it
-    /// could not be read).
-    pub priority: i32,
-    /// The CPU affinity set read back with `sched_getaffinity` (the CPUs the thread may run on;
-    /// all online CPUs when not pinned); `None` if it could not be read.
-    pub cpu: Option<Vec<usize>>,
-    /// Whether `mlockall(MCL_CURRENT | MCL_FUTURE)` succeeded in this call.
-    pub mlock: bool,
-    /// The CPU wake-up latency target this process holds, µs (`/dev/cpu_dma_latency`, see
-    /// [`hold_cpu_dma_latency`]); `null` when it holds none (not asked, or refused: then a
-    /// warning says why).
-    pub cpu_dma_latency_us: Option<u32>,
-    /// The calling thread's timer slack, ns, read back with `prctl(PR_GET_TIMERSLACK)` after
-    /// [`apply`] set it to 1 ns (-1 if it could not be read). The kernel lets a SCHED_OTHER
-    /// thread's timers expire up to this late to batch wake-ups (50 µs by default); a
-    /// SCHED_FIFO thread has none (reads back 0). Needs no privilege.
-    pub timer_slack_ns: i64,
-    /// One entry per request that was refused or could not be verified, e.g.
-    /// `"SCHED_FIFO 80 refused (EPERM): running SCHED_OTHER"`.
-    pub warnings: Vec<String>,
-    /// Whether the loop thread ran under the kernel-enforced system-call allow-list
-    /// ([`crate::seccomp`]; `false` with `--no-seccomp`, when the loop did not run, for the
-    /// plant's wake probe, and in files written before it existed).
-    #[serde(default)]
-    pub seccomp: bool,
 }
 
 /// A real-time setting that was refused or could not be read back. [`apply`] records its
@@ -508,106 +475,14 @@ pub fn prefault_stack() {
     std::hint::black_box(&buf);
 }
 
-/// The machine a run was measured on, for the report.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "schema", derive(schemars::JsonSchema))]
-#[serde(deny_unknown_fields)]
-pub struct MachineInfo {
-    /// Kernel release (`uname -r`).
-    pub kernel: String,
-    /// Preemption model: from `/sys/kernel/debug/sched/preempt` when readable (the active mode
-    /// of a `PREEMPT_DYNAMIC` kernel, e.g. `"PREEMPT_DYNAMIC (active: full)"`), else from
-    /// `uname -v`: `"PREEMPT_RT"`, `"PREEMPT_DYNAMIC"` (plus `preempt=` from the kernel command
-    /// line if given), `"PREEMPT"`, or `"NONE/VOLUNTARY"`.
-    pub preemption: String,
-    /// `model name` from `/proc/cpuinfo` (empty if absent).
-    pub cpu_model: String,
-    /// Online CPUs (`sysconf(_SC_NPROCESSORS_ONLN)`).
-    pub cpus: usize,
-    /// Host name (`uname -n`).
-    pub hostname: String,
-}
-
-/// Collects [`MachineInfo`]. Never fails: unreadable items are empty strings / 0.
-pub fn machine_info() -> MachineInfo {
-    // SAFETY: utsname is plain data; uname fills it.
-    let mut u: libc::utsname = unsafe { std::mem::zeroed() };
-    // SAFETY: `u` is a valid, writable utsname.
-    let ok = unsafe { libc::uname(&mut u) } == 0;
-    let field = |f: &[libc::c_char]| -> String {
-        if !ok {
-            return String::new();
-        }
-        let bytes: Vec<u8> = f
-            .iter()
-            .take_while(|&&c| c != 0)
-            .map(|&c| c as u8)
-            .collect();
-        String::from_utf8_lossy(&bytes).into_owned()
-    };
-    let kernel = field(&u.release);
-    let version = field(&u.version);
-    let hostname = field(&u.nodename);
-
-    let preemption = preemption_model(&version);
-
-    let cpu_model = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split_once(':'))
-                .map(|(_, v)| v.trim().to_string())
-        })
-        .unwrap_or_default();
-
-    // SAFETY: plain sysconf query.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_ONLN) };
-    let cpus = if n > 0 { n as usize } else { 0 };
-
-    MachineInfo {
-        kernel,
-        preemption,
-        cpu_model,
-        cpus,
-        hostname,
-    }
-}
-
-fn preemption_model(uname_v: &str) -> String {
-    if let Ok(s) = std::fs::read_to_string("/sys/kernel/debug/sched/preempt") {
-        // e.g. "none voluntary (full) lazy": the active mode is in parentheses.
-        let active = s
-            .split_whitespace()
-            .find(|w| w.starts_with('(') && w.ends_with(')'))
-            .map(|w| w.trim_matches(|c| c == '(' || c == ')').to_string());
-        if let Some(a) = active {
-            return format!("PREEMPT_DYNAMIC (active: {a})");
-        }
-    }
-    let words: Vec<&str> = uname_v.split_whitespace().collect();
-    if words.contains(&"PREEMPT_RT") {
-        return "PREEMPT_RT".into();
-    }
-    if words.contains(&"PREEMPT_DYNAMIC") {
-        let cmdline = std::fs::read_to_string("/proc/cmdline").unwrap_or_default();
-        return match cmdline
-            .split_whitespace()
-            .find_map(|w| w.strip_prefix("preempt="))
-        {
-            Some(m) => format!("PREEMPT_DYNAMIC (preempt={m} on the command line)"),
-            None => "PREEMPT_DYNAMIC".into(),
-        };
-    }
-    if words.contains(&"PREEMPT") {
-        return "PREEMPT".into();
-    }
-    "NONE/VOLUNTARY".into()
-}
+/// Collects [`MachineInfo`] (crate `runfiles`: read from `/proc` and `/sys`, so that the
+/// offline tools report the machine the same way).
+pub use runfiles::facts::machine_info;
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use runfiles::facts::preemption_model;
 
     #[test]
     fn preemption_from_uname() {

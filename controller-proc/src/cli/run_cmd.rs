@@ -8,10 +8,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use common::laws;
 use runtime::cli::{DesignFlags, LawFlags, RtFlags, ScenarioFlags, UsageError, bounded};
-use runtime::report::{
-    ControllerHistograms, ControllerInfo, ControllerReport, QpReport, prepare_out_dir,
-    write_histograms_into,
-};
+use runtime::report::{ControllerHistograms, ControllerInfo, ControllerReport, QpReport};
+use runtime::results::write_histograms_into;
 
 /// Flags of `run`.
 #[derive(Debug, Args)]
@@ -71,16 +69,55 @@ pub struct RunCmd {
 }
 
 impl RunCmd {
-    /// Runs the controller.
+    /// Runs the controller through the one process shell ([`runtime::shell::run_process`]).
     pub fn run(self) -> Result<()> {
-        // from here on SIGINT/SIGTERM only set a flag: the run stops cleanly at any moment
-        runtime::transport::install_termination_handler()?;
+        runtime::shell::run_process(ControllerRun {
+            cmd: self,
+            checked: None,
+        })
+    }
+}
+
+/// What [`runtime::shell::Process::setup`] checked and built, for the later steps.
+struct Checked {
+    design: common::Design,
+    law_cfg: laws::LawConfig,
+    scenario: common::Scenario,
+    period_ns: u64,
+    margin: u64,
+    spin: u64,
+    radius: f64,
+    /// The law and the loop's configuration, until [`runtime::shell::Process::open`] takes them.
+    parts: Option<(Box<dyn laws::ControlLaw>, ControllerConfig)>,
+}
+
+/// The controller as a [`runtime::shell::Process`].
+struct ControllerRun {
+    cmd: RunCmd,
+    checked: Option<Checked>,
+}
+
+impl ControllerRun {
+    fn checked(&self) -> &Checked {
+        self.checked.as_ref().expect("setup ran")
+    }
+}
+
+impl runtime::shell::Process for ControllerRun {
+    const NAME: &'static str = "controller";
+    const PEER: &'static str = "plant";
+    const PROGRAM: &'static str = "controller-proc";
+    type Loop = ControllerLoop;
+    type Exit = ();
+
+    fn setup(&mut self) -> Result<runtime::shell::Setup> {
+        let s = &self.cmd;
         // all user input is checked before shared memory is touched
-        let d = self.design.design()?;
-        let (kind, cfg) = self.law.config()?;
-        let scenario = self.scenario.scenario().map_err(UsageError::from)?;
-        self.rt.validate()?;
-        let period_ms = self.design.model.period_ms;
+        let d = s.design.design()?;
+        let (kind, cfg) = s.law.config()?;
+        let scenario = s.scenario.scenario().map_err(UsageError::from)?;
+        s.rt.validate()?;
+        let period_ms = s.design.model.period_ms;
         let period_ns = (period_ms * 1e6).round() as u64;
         let period_us = period_ns as f64 / 1e3;
         // a µs flag of at most the period, or its default (ns)
@@ -91,23 +128,13 @@ impl RunCmd {
         };
         let margin = within_period(
             "hybrid-margin-us",
-            self.hybrid_margin_us,
+            s.hybrid_margin_us,
             (period_ns / 5).min(800_000),
         )?;
-        let spin = within_period(
-            "spin-limit-us",
-            self.spin_limit_us,
-            period_ns.min(2_000_000),
-        )?;
-        bounded("peer-timeout-s", self.peer_timeout_s, 1e-3, 86_400.0, "s")?;
-        bounded(
-            "rejoin-timeout-s",
-            self.rejoin_timeout_s,
-            1e-3,
-            86_400.0,
-            "s",
-        )?;
-        let radius = self.design.check_stable(kind, &d)?;
+        let spin = within_period("spin-limit-us", s.spin_limit_us, period_ns.min(2_000_000))?;
+        bounded("peer-timeout-s", s.peer_timeout_s, 1e-3, 86_400.0, "s")?;
+        bounded("rejoin-timeout-s", s.rejoin_timeout_s, 1e-3, 86_400.0, "s")?;
+        let radius = s.design.check_stable(kind, &d)?;
         let growth = d.params.plant.omega0 * d.params.plant.ts;
         if d.params.plant.model == common::ModelKind::Inverted && growth > 0.5 {
             // stable on the linear model, but the real pendulum's unstable pole grows e^(w0 Ts)
@@ -117,16 +144,15 @@ impl RunCmd {
                 growth.exp()
             );
         }
-        let mut law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
-        prepare_out_dir(&self.out).map_err(|e| UsageError(format!("{e:#}")))?;
-        let capacity = if self.cycles > 0 {
-            self.cycles
+        let law = laws::build(kind, &d, &cfg).map_err(UsageError::from)?;
+        let capacity = if s.cycles > 0 {
+            s.cycles
         } else {
-            self.capacity.max(1) as u64
+            s.capacity.max(1) as u64
         };
         runtime::cli::check_run_memory(
             runtime::cli::run_memory_bytes(capacity, 0, 3, period_ns),
-            self.cycles,
+            s.cycles,
         )?;
         let capacity = capacity as usize;
         let lc = ControllerConfig {
@@ -134,14 +160,14 @@ impl RunCmd {
             omega0: d.params.plant.omega0,
             period_ns,
             scenario,
-            cycles: self.cycles,
-            wake: self.wake,
+            cycles: s.cycles,
+            wake: s.wake,
             hybrid_margin_ns: margin,
             spin_limit_ns: spin,
             capacity,
             incarnation: runtime::liveness::new_incarnation(),
-            rejoin_timeout_ns: (self.rejoin_timeout_s * 1e9) as u64,
-            law_rehearsal: !self.no_law_rehearsal,
+            rejoin_timeout_ns: (s.rejoin_timeout_s * 1e9) as u64,
+            law_rehearsal: !s.no_law_rehearsal,
             fault_nonfinite_at: std::env::var(crate::FAULT_NONFINITE_TORQUE_ENV)
                 .ok()
                 .and_then(|v| v.parse().ok()),
@@ -157,21 +183,34 @@ impl RunCmd {
             )
             .file("config.controller.toml", runtime::results::CONFIG_BYTES)
             .histograms(&crate::HIST_NAMES, run_s);
-        if self.check {
-            // the same refusal as the reservation's, without creating the files
-            runtime::results::check_free(&self.out, "controller", &need)?;
-            return Ok(());
-        }
-        // the results' disk space, reserved before shared memory is touched (runtime::results)
-        let mut results = runtime::results::Results::reserve(&self.out, "controller", &need)?;
-        // /dev/shm must hold every segment this process maps, before one is touched; a SIGBUS
-        // that still comes (set-up or loop) is one line
-        runtime::shm::check_need(&self.rt.domain, size_of::<common::wire::TorqueSample>())?;
-        runtime::shm::install_sigbus_handler("controller-proc")
-            .context("installing the SIGBUS handler")?;
+        let setup = runtime::shell::Setup {
+            rt: s.rt.clone(),
+            out: s.out.clone(),
+            check: s.check,
+            peer_timeout_s: s.peer_timeout_s,
+            sample_bytes: size_of::<common::wire::TorqueSample>(),
+            need,
+        };
+        self.checked = Some(Checked {
+            design: d,
+            law_cfg: cfg,
+            scenario,
+            period_ns,
+            margin,
+            spin,
+            radius,
+            parts: Some((law, lc)),
+        });
+        Ok(setup)
+    }
 
-        let mut facts = runtime::lifecycle::rt_startup("controller", &self.rt.request());
-        facts.seccomp = !self.rt.no_seccomp;
+    fn open(&mut self) -> Result<(ControllerLoop, runtime::transport::CleanupReport)> {
+        let domain = self.cmd.rt.domain.clone();
+        let (mut law, lc) = self
+            .checked
+            .as_mut()
+            .and_then(|c| c.parts.take())
+            .expect("setup ran");
         // warm the law's code and data once, then start from a clean state
         let _ = law.step(&common::Measurement {
             r: 0.0,
@@ -179,46 +218,38 @@ impl RunCmd {
             x: [0.0, 0.0],
         });
         law.reset();
-
-        let ports =
-            runtime::transport::ControllerPorts::new(&self.rt.domain).with_context(|| {
-                format!(
-                    "opening the controller's ports in domain {:?}",
-                    self.rt.domain
-                )
-            })?;
+        let ports = runtime::transport::ControllerPorts::new(&domain)
+            .with_context(|| format!("opening the controller's ports in domain {domain:?}"))?;
         let cleaned = ports.startup_cleanup();
-        let mut lp = ControllerLoop::new(lc, ports, law)?;
-        let mut outcome = runtime::lifecycle::drive(
-            &mut facts,
-            &mut lp,
-            cleaned,
-            &self.rt.domain,
-            "plant",
-            self.peer_timeout_s,
-            |_| Ok(()),
-        )?;
-        let (interrupted, loop_error) = match outcome.end.take() {
-            None => (true, None),
-            Some(Ok(end)) => (end == crate::RunEnd::Signal, None),
-            Some(Err(e)) => (false, Some(e)),
-        };
-        if loop_error
+        Ok((ControllerLoop::new(lc, ports, law)?, cleaned))
+    }
+
+    fn signalled(end: &crate::RunEnd) -> bool {
+        *end == crate::RunEnd::Signal
+    }
+
+    fn write_report(
+        &mut self,
+        lp: &mut ControllerLoop,
+        facts: runtime::lifecycle::ProcessFacts,
+        time: runtime::lifecycle::LoopTime,
+        ended: &runtime::shell::Ended,
+        results: &mut runtime::results::Results,
+    ) -> Result<()> {
+        let ck = self.checked();
+        let s = &self.cmd;
+        if ended
+            .loop_error
             .as_ref()
             .is_some_and(|e| e.downcast_ref::<crate::ControllerError>().is_some())
         {
             // the refusal was sent to the plant: keep the ports a moment so it arrives
-            std::thread::sleep(Duration::from_nanos(period_ns.min(200_000_000)));
+            std::thread::sleep(Duration::from_nanos(ck.period_ns.min(200_000_000)));
         }
-        let watch = outcome.watch.take();
-        // a plant process seen in this host's registry (none: it ran behind a bridge)
-        let plant_on_this_host = watch.as_ref().is_none_or(|w| w.events().peer_found_here());
-        drop(watch);
-        let plant_died = lp.plant_died();
         if lp.end() == crate::RunEnd::PlantSilent {
             eprintln!(
                 "controller-proc: the plant is on another host (no plant process here) and sent nothing for --rejoin-timeout-s {}: taken as gone",
-                self.rejoin_timeout_s
+                s.rejoin_timeout_s
             );
         }
         if lp.end() == crate::RunEnd::PlantLeft {
@@ -226,14 +257,6 @@ impl RunCmd {
                 "controller-proc: the plant left (its process exited cleanly, or no publisher of its state is left on this host): ending"
             );
         }
-
-        // results, off the real-time path (also after a fatal loop error: nothing is lost)
-        let out = &self.out;
-        let hists = [
-            &lp.hists.state_latency,
-            &lp.hists.compute,
-            &lp.hists.qp_sweeps,
-        ];
         let c = lp.counters;
         let histograms = ControllerHistograms {
             state_latency_ns: lp.hists.state_latency.summary(),
@@ -241,38 +264,46 @@ impl RunCmd {
         };
         let info = ControllerInfo {
             law: lp.law_name().into(),
-            model: d.params.plant.model.name().into(),
-            scenario: scenario.name().into(),
-            scenario_params: scenario,
-            period_ns,
-            wake_mode: self.wake.name().into(),
-            hybrid_margin_ns: margin,
-            spin_limit_ns: spin,
-            law_rehearsal: !self.no_law_rehearsal,
-            design: serde_json::to_value(d.report())?,
-            limits: cfg.limits,
+            model: ck.design.params.plant.model.name().into(),
+            scenario: ck.scenario.name().into(),
+            scenario_params: ck.scenario,
+            period_ns: ck.period_ns,
+            wake_mode: s.wake.name().into(),
+            hybrid_margin_ns: ck.margin,
+            spin_limit_ns: ck.spin,
+            law_rehearsal: !s.no_law_rehearsal,
+            design: serde_json::to_value(ck.design.report())?,
+            limits: ck.law_cfg.limits,
             qp: QpReport {
                 sweeps: lp.hists.qp_sweeps.summary(),
                 limit_hits: c.qp_limit_hits,
-                max_iter: cfg.qp.max_iter,
-                tol: cfg.qp.tol,
+                max_iter: ck.law_cfg.qp.max_iter,
+                tol: ck.law_cfg.qp.tol,
             },
-            error: loop_error.as_ref().map(|e| format!("{e:#}")),
+            error: ended.loop_error.as_ref().map(|e| format!("{e:#}")),
             incarnation: format!("{:016x}", lp.config().incarnation),
-            closed_loop_spectral_radius: Some(radius),
-            allow_unstable: self.design.allow_unstable,
+            closed_loop_spectral_radius: Some(ck.radius),
+            allow_unstable: s.design.allow_unstable,
             session_first_seq: lp.session_first_seq,
-            plant_died,
-            plant_on_this_host,
+            plant_died: lp.plant_died(),
+            plant_on_this_host: ended.peer_on_this_host,
         };
-        let report = ControllerReport::new(facts, c, histograms, outcome.time, interrupted, info);
-        // the small JSON first, every file attempted, each failure one line (runtime::results)
+        let report = ControllerReport::new(facts, c, histograms, time, ended.interrupted, info);
         results.write_json("controller.json", &report);
-        runtime::config::write_resolved_into(&mut results, "controller");
-        write_histograms_into(&mut results, &hists);
-        for f in results.failures() {
-            eprintln!("controller-proc: error: {f}");
-        }
+        Ok(())
+    }
+
+    fn write_data(&mut self, lp: &mut ControllerLoop, results: &mut runtime::results::Results) {
+        let hists = [
+            &lp.hists.state_latency,
+            &lp.hists.compute,
+            &lp.hists.qp_sweeps,
+        ];
+        write_histograms_into(results, &hists);
+    }
+
+    fn summary(&self, lp: &ControllerLoop, ended: &runtime::shell::Ended) {
+        let c = lp.counters;
         eprintln!(
             "controller-proc: {} samples answered in {} session{}, {} lost, {} rejected, {} stale skipped, {} law resumes on return after a loss, {} plant stalls ({} periods skipped), {} plant deaths, {} plants replaced by a restart{}; results in {}",
             c.cycles,
@@ -286,26 +317,29 @@ impl RunCmd {
             c.plant_skipped_periods,
             c.plant_deaths,
             c.plant_replaced,
-            if interrupted { " (interrupted)" } else { "" },
-            out.display()
+            if ended.interrupted {
+                " (interrupted)"
+            } else {
+                ""
+            },
+            self.cmd.out.display()
         );
-        if let Some(e) = loop_error {
-            return Err(e);
-        }
-        results.finish()?;
+    }
+
+    fn exit(&self, lp: &ControllerLoop, _ended: &runtime::shell::Ended) -> Result<()> {
+        let c = lp.counters;
+        let out = self.cmd.out.display();
         if c.nonfinite_torques > 0 {
             anyhow::bail!(
-                "the law computed {} torques that were not finite numbers; none was sent (the plant applied its safe torque on each) and the law was resumed from the plant's state each time; results in {}",
+                "the law computed {} torques that were not finite numbers; none was sent (the plant applied its safe torque on each) and the law was resumed from the plant's state each time; results in {out}",
                 c.nonfinite_torques,
-                out.display()
             );
         }
-        if plant_died {
+        if lp.plant_died() {
             anyhow::bail!(
-                "the plant process died after {} samples (its iceoryx2 node is dead: killed or crashed) and no new plant came within --rejoin-timeout-s {}; its resources were cleaned up and the results are in {}",
+                "the plant process died after {} samples (its iceoryx2 node is dead: killed or crashed) and no new plant came within --rejoin-timeout-s {}; its resources were cleaned up and the results are in {out}",
                 c.cycles,
-                self.rejoin_timeout_s,
-                out.display()
+                self.cmd.rejoin_timeout_s,
             );
         }
         Ok(())

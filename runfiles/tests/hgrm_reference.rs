@@ -27,9 +27,9 @@ fn rows(text: &str) -> Vec<String> {
 #[test]
 fn hgrm_rows_equal_the_java_histogram_log_processor_for_the_same_hlog() {
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
-    let h = runtime::hist::read_hlog_total(&data.join("compute_ns.hlog"), "compute_ns").unwrap();
+    let h = runfiles::hist::read_hlog_total(&data.join("compute_ns.hlog"), "compute_ns").unwrap();
     assert_eq!(h.len(), 1000);
-    let ours = rows(&runtime::hist::hgrm_of(&h));
+    let ours = rows(&runfiles::hist::hgrm_of(&h));
     let java = rows(&std::fs::read_to_string(data.join("compute_ns.java.hgrm")).unwrap());
     assert!(java.len() > 50, "reference rows: {}", java.len());
     for (i, (a, b)) in ours.iter().zip(&java).enumerate() {
@@ -45,7 +45,7 @@ fn the_p90_row_is_the_p90_of_the_report() {
     for v in 1..=10u64 {
         h.record(v * 1000).unwrap();
     }
-    let rows = runtime::hist::percentile_rows(&h);
+    let rows = runfiles::hist::percentile_rows(&h);
     let at = |p: f64| rows.iter().find(|r| r.1 == p).map(|r| r.0);
     assert_eq!(at(30.0), Some(h.highest_equivalent(3000)), "{rows:?}");
     assert_eq!(

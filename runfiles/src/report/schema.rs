@@ -8,10 +8,10 @@ use common::supervision::SupervisorEvent;
 use common::wire::RejectionCounts;
 use serde::{Deserialize, Serialize};
 
-use crate::activity::ThreadActivity;
-use crate::clock::TimerOverhead;
+use crate::facts::ThreadActivity;
+use crate::facts::TimerOverhead;
+use crate::facts::{MachineInfo, RtGranted};
 use crate::hist::Summary;
-use crate::rt::{MachineInfo, RtGranted};
 
 /// A value of each process.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -392,7 +392,7 @@ pub struct ProcessReport<C, H, I> {
     /// 100·loop_cpu_s/loop_wall_s.
     pub loop_cpu_percent: f64,
     /// What the kernel counted for the loop thread over the loop: read/write system calls and
-    /// bytes, page faults, context switches (see [`crate::activity::ThreadActivity`]); `null`
+    /// bytes, page faults, context switches (see [`crate::facts::ThreadActivity`]); `null`
     /// where `/proc/thread-self/io` is unavailable or the loop did not run.
     pub loop_thread: Option<ThreadActivity>,
     /// Whether the loop ended on SIGINT/SIGTERM.

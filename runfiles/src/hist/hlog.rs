@@ -11,7 +11,7 @@ use hdrhistogram::serialization::V2DeflateSerializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
 
 use super::{HIGHEST_NS, Hist, LOWEST_NS, SIGFIG};
-use crate::clock::now_ns;
+use crate::monotonic_ns as now_ns;
 
 /// Writes the interval logs of several histograms into one `.hlog` file (HdrHistogram interval
 /// log format 1.3, V2 deflate-compressed, base64), one line per interval; with more than one

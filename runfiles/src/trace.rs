@@ -1,11 +1,56 @@
-//! Reading `trace.csv`, the plant's per-cycle trace (its columns and units: `TRACE_HEADER` of
-//! `plant-proc`, and the README's "Metrics"): one header line, then one row of numbers per
-//! cycle. Every reader of the file goes through [`Table`], so that a short or malformed row is
-//! the same error everywhere, naming the file and the line.
+//! `trace.csv`, the plant's per-cycle trace (its columns and units: [`TRACE_HEADER`], and
+//! docs/METRICS.md): one header line, then one row of numbers per cycle. The plant writes it
+//! with [`trace_csv`]; every reader (the analysis, the launcher's tools, the tests) goes
+//! through [`Table`], so that a short or malformed row is the same error everywhere, naming the
+//! file and the line.
 
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
+
+/// One row of `trace.csv`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TraceRow {
+    /// The values at time k (r, u, Δu and the QP figures from the controller's answer).
+    pub rec: common::sim::Record,
+    /// The torque missed its deadline and the safe torque was applied.
+    pub miss: bool,
+    /// The controller was lost: the safe state was applied.
+    pub lost: bool,
+    /// The torque was clamped to the actuator limit.
+    pub saturated: bool,
+    /// A period skipped after a stall (module docs): simulated with the torque held, its
+    /// state never published.
+    pub skipped: bool,
+}
+
+/// Header of `trace.csv`: one row per cycle k of the plant's loop. `k` the cycle; `t` = k·Ts
+/// (s); `r` the reference and `y` the measured output (rad); `u` the torque applied over the
+/// cycle (N·m, after the actuator clamp or the safe torque/state); `du` = u(k) − u(k−1) (N·m);
+/// `theta` (rad) and `theta_dot` (rad/s) the plant's state published at k; `qp_sweeps` the
+/// controller's Hildreth sweeps for this sample (a count; 0 for laws without a QP);
+/// `qp_limit_hit`, `miss` (the torque missed its deadline: one row per `deadline_misses`, never
+/// a row of the safe state), `lost` (the controller was lost),
+/// `saturated` (the torque was clamped) and `skipped` (a period skipped after a stall, its
+/// state never published: the torque held) are 0 or 1. docs/METRICS.md lists them too.
+pub const TRACE_HEADER: &str =
+    "k,t,r,y,u,du,theta,theta_dot,qp_sweeps,qp_limit_hit,miss,lost,saturated,skipped";
+
+/// Formats the trace as CSV ([`TRACE_HEADER`]); floats round-trip exactly.
+pub fn trace_csv(rows: &[TraceRow]) -> String {
+    let mut s = String::with_capacity(rows.len() * 170 + 100);
+    s.push_str(TRACE_HEADER);
+    s.push('\n');
+    for r in rows {
+        common::sim::csv_row(&r.rec, &mut s);
+        for b in [r.miss, r.lost, r.saturated, r.skipped] {
+            s.push(',');
+            s.push(if b { '1' } else { '0' });
+        }
+        s.push('\n');
+    }
+    s
+}
 
 /// A CSV table of numbers with a header (lines starting with `#` and empty lines skipped).
 #[derive(Debug, Clone, PartialEq)]

@@ -1,6 +1,6 @@
 //! `hist::Hist`: summary of known values, the `.hgrm` text and the `.hlog` interval log.
 
-use runtime::hist::{HIGHEST_NS, Hist};
+use runfiles::hist::{HIGHEST_NS, Hist};
 
 fn temp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("runtime-hist-{}", std::process::id()));
@@ -30,7 +30,7 @@ fn summary_matches_known_values() {
     assert_eq!(s.p999, 999);
     let j = serde_json::to_string(&s).unwrap();
     assert_eq!(
-        serde_json::from_str::<runtime::hist::Summary>(&j).unwrap(),
+        serde_json::from_str::<runfiles::hist::Summary>(&j).unwrap(),
         s
     );
 }
@@ -112,7 +112,7 @@ fn hgrm_parses_and_counts_all_records() {
 fn hlog_written_and_readable() {
     let mut a = Hist::with_interval("state_latency", 100, 1_000).unwrap();
     let mut b = Hist::with_interval("round_trip", 100, 1_000).unwrap();
-    let t0 = runtime::clock::now_ns();
+    let t0 = runfiles::monotonic_ns();
     for i in 0..30u64 {
         a.record(100 + i);
         b.record(1_000 + i);
@@ -122,7 +122,7 @@ fn hlog_written_and_readable() {
         }
     }
     let path = temp("run.hlog");
-    runtime::hist::write_hlog_set(&path, &[&a, &b]).unwrap();
+    runfiles::hist::write_hlog_set(&path, &[&a, &b]).unwrap();
     let single = temp("one.hlog");
     a.write_hlog(&single).unwrap();
     assert!(std::fs::metadata(&single).unwrap().len() > 0);
@@ -134,7 +134,7 @@ fn hlog_written_and_readable() {
     assert!(text.contains("Tag=state_latency,"), "{text}");
     let mut totals = std::collections::HashMap::new();
     let mut n = 0;
-    for i in runtime::hist::read_hlog(&path).unwrap() {
+    for i in runfiles::hist::read_hlog(&path).unwrap() {
         *totals.entry(i.tag).or_insert(0) += i.histogram.len();
         n += 1;
     }
@@ -153,7 +153,7 @@ fn a_malformed_interval_log_is_an_error_naming_the_file() {
         "#[StartTime: 1.0 (seconds since epoch)]\nTag=x,0.000,1.000,5.0,!!!not-base64\n",
     )
     .unwrap();
-    let e = format!("{:#}", runtime::hist::read_hlog(&path).unwrap_err());
+    let e = format!("{:#}", runfiles::hist::read_hlog(&path).unwrap_err());
     assert!(e.contains("bad.hlog"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,7 +1,7 @@
 //! Latency histograms: one [`Hist`] per metric, each with a fixed `&'static str` name (the
 //! metric names of the vocabulary, e.g. `"wake_lateness"`, `"round_trip"`).
 //!
-//! All values are nanoseconds of `CLOCK_MONOTONIC` ([`crate::clock::now_ns`]). Range
+//! All values are nanoseconds of `CLOCK_MONOTONIC` (`runtime::clock::now_ns`). Range
 //! [`LOWEST_NS`]..=[`HIGHEST_NS`] (1 ns .. 60 s) at [`SIGFIG`] = 3 significant digits, i.e. a
 //! value is stored with a relative error of at most 0.1 %.
 //!
@@ -25,7 +25,7 @@ use anyhow::{Context, Result};
 use hdrhistogram::Histogram;
 use serde::{Deserialize, Serialize};
 
-use crate::clock::now_ns;
+use crate::monotonic_ns as now_ns;
 
 mod hgrm;
 mod hlog;

@@ -28,9 +28,9 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
+use crate::facts::{LoopTime, ProcessFacts};
+use crate::facts::{MachineInfo, RtGranted};
 use crate::hist::{Hist, Summary};
-use crate::lifecycle::{LoopTime, ProcessFacts};
-use crate::rt::{MachineInfo, RtGranted};
 
 pub use schema::*;
 pub use text::{human_ns, text_report};
@@ -42,7 +42,7 @@ pub const SCHEMA_VERSION: u32 = 2;
 /// `tool_version` of the files this build writes.
 pub const TOOL_VERSION: &str = concat!("pendulum-rt ", env!("CARGO_PKG_VERSION"));
 
-pub use crate::clock::utc_now;
+pub use crate::utc_now;
 
 impl Report {
     /// Merges the two process reports (`cmdline` is the merging command's).
@@ -218,20 +218,6 @@ pub fn write_histograms(dir: &Path, hists: &[&Hist]) -> Result<()> {
     Ok(())
 }
 
-/// Writes the `.hgrm` and `.hlog` of each histogram into `results` (each file attempted; the
-/// failures are recorded there).
-pub fn write_histograms_into(results: &mut crate::results::Results, hists: &[&Hist]) {
-    for h in hists {
-        results.write(&format!("{}.hgrm", h.name()), h.hgrm_string().as_bytes());
-        match crate::hist::hlog_set_bytes(&[h]) {
-            Ok(b) => {
-                results.write(&format!("{}.hlog", h.name()), &b);
-            }
-            Err(e) => results.failed(format!("building {}.hlog: {e:#}", h.name())),
-        }
-    }
-}
-
 /// Writes `value` as pretty JSON to `path`.
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;
@@ -249,6 +235,27 @@ pub fn prepare_out_dir(dir: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Merges `DIR/config.plant.toml` and `DIR/config.controller.toml` into `DIR/config.toml`
+/// (whatever of the two exists).
+pub fn merge_resolved(dir: &Path) -> anyhow::Result<()> {
+    let mut text = String::from(
+        "# the resolved settings of this run (every flag, defaults included), written by the\n# processes. Rerun it exactly with both processes reading it (--out for a new directory):\n#   plant-proc --config THIS_FILE --out NEW & controller-proc run --config THIS_FILE --out NEW\n",
+    );
+    let mut any = false;
+    for s in ["plant", "controller"] {
+        if let Ok(t) = std::fs::read_to_string(dir.join(format!("config.{s}.toml"))) {
+            text.push('\n');
+            text.push_str(&t);
+            any = true;
+        }
+    }
+    if any {
+        std::fs::write(dir.join("config.toml"), text)
+            .map_err(|e| anyhow::anyhow!("writing {}/config.toml: {e}", dir.display()))?;
+    }
+    Ok(())
+}
+
 /// Merges `DIR/plant.json` and `DIR/controller.json` into `DIR/report.json` and
 /// `DIR/report.txt`; returns the text report.
 pub fn merge(dir: &Path, machine: &MachineInfo) -> Result<String> {
@@ -256,7 +263,7 @@ pub fn merge(dir: &Path, machine: &MachineInfo) -> Result<String> {
     let ctrl = ControllerReport::load(&dir.join("controller.json"))?;
     let report = Report::merge(plant, ctrl, machine.clone());
     write_json(&dir.join("report.json"), &report)?;
-    crate::config::merge_resolved(dir)?;
+    merge_resolved(dir)?;
     let text = text_report(&report);
     std::fs::write(dir.join("report.txt"), &text)
         .with_context(|| format!("writing {}/report.txt", dir.display()))?;
