@@ -69,6 +69,10 @@ fn every_figures_block_of_the_committed_docs_is_its_generators_output() {
             "<!-- figures: runs docs/results/extra -->",
         ),
         (
+            "docs/TWO_HOSTS.md",
+            "<!-- figures: tunnels docs/results/two-hosts -->",
+        ),
+        (
             "docs/SCALING.md",
             "<!-- figures: pairs docs/results/warm/pairs -->",
         ),

@@ -228,3 +228,82 @@ pub fn pairs_table(root: &Path, dir: &str) -> Result<String> {
     ));
     Ok(s)
 }
+
+/// A tunnel's CPU share from its `tunnel-X.cpu` (`utime stime starttime HZ uptime`: the
+/// clock ticks of its user and system time and of its start, the ticks per second, and the
+/// machine's uptime in s when it was read, at the tunnel's end), in %.
+fn tunnel_cpu(path: &Path) -> Result<f64> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{}: not five numbers", path.display()))?;
+    let [utime, stime, start, hz, uptime] = v[..] else {
+        bail!("{}: not five numbers", path.display());
+    };
+    let life = uptime - start / hz;
+    if hz <= 0.0 || life <= 0.0 {
+        bail!("{}: no lifetime", path.display());
+    }
+    Ok(100.0 * (utime + stime) / hz / life)
+}
+
+/// The `tunnels DIR` table (see the module docs).
+pub fn tunnels_table(root: &Path, dir: &str) -> Result<String> {
+    let path = root.join(dir);
+    let mut dirs: Vec<_> = std::fs::read_dir(&path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join("report.json").is_file() && p.join("tunnel-A.cpu").is_file())
+        .collect();
+    dirs.sort();
+    if dirs.is_empty() {
+        bail!("{}: no run directory with tunnel-A.cpu", path.display());
+    }
+    let mut s = String::from(
+        "| run | period | cycles | deadline misses | lost | round trip p50 / p99 / max | round trip min | tunnel CPU A; B | final e | 2 % settling | pendulum |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut runs = Vec::new();
+    for d in &dirs {
+        let r = Run::load(d)?;
+        let rt = r.report().histograms.round_trip_ns;
+        let m = &r.report().metrics;
+        s.push_str(&format!(
+            "| `{}` | {} | {} | {} | {} | {} / {} / {} | {} | {:.1} %; {:.1} % | {:.1e} | {} | {} |\n",
+            d.file_name().unwrap_or_default().to_string_lossy(),
+            human(r.period_ns()),
+            r.report().cycles,
+            r.report().deadline_misses,
+            r.report().lost_samples,
+            human(rt.p50),
+            human(rt.p99),
+            human(rt.max),
+            human(rt.min),
+            tunnel_cpu(&d.join("tunnel-A.cpu"))?,
+            tunnel_cpu(&d.join("tunnel-B.cpu"))?,
+            m.final_e,
+            m.settling_time_2pct
+                .map_or("never".to_string(), |t| format!("{t:.2} s")),
+            if r.fell() {
+                "**fell**: no result"
+            } else {
+                "held"
+            },
+        ));
+        runs.push(r);
+    }
+    s.push('\n');
+    s.push_str(&about(
+        &format!(
+            "the {} two-host run directories of `{dir}` (each run's `report.json`, \
+             `round_trip_ns`: the plant's own clock; tunnel CPU = (utime + stime) / lifetime of \
+             each tunnel process, from its `tunnel-A.cpu` (host A, the plant's) and \
+             `tunnel-B.cpu` (host B, the controller's))",
+            runs.len()
+        ),
+        &runs,
+    ));
+    Ok(s)
+}

@@ -62,6 +62,10 @@
 //! - `pairs DIR`: `pendulum-analyze pairs`' table of `scripts/scale_pairs.sh`'s runs
 //!   (`DIR/k<K>/p<i>/`).
 //!
+//! - `tunnels DIR`: one row per two-host run directory of DIR (`scripts/run_two_hosts.sh`'s,
+//!   with `tunnel-A.cpu`): the loop's round trip p50 / p99 / max and min, the CPU share of
+//!   each host's tunnel over its lifetime, the tracking.
+//!
 //! - `include FILE`: a committed text file whose lines are already the figures (the stdout of
 //!   a manual experiment kept beside the runs, e.g. `docs/results/warm/cold_step.txt`),
 //!   quoted whole, with the sentence that names it.
@@ -86,7 +90,7 @@ mod machine;
 mod runs;
 
 pub use comparisons::{claim_table, compare_table, compute_table, roundtrip_table};
-pub use machine::{floor_table, pairs_table, wake_modes_table};
+pub use machine::{floor_table, pairs_table, tunnels_table, wake_modes_table};
 pub use runs::{Column, RUN_COLUMNS, last_lines, pauses, runs_table};
 
 /// The opening marker's start; the generator and its arguments follow, then ` -->`.
@@ -216,6 +220,12 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
             };
             pairs_table(root, dir)
         }
+        Some("tunnels") => {
+            let [_, dir] = args else {
+                bail!("`tunnels` takes one directory, not {:?}", &args[1..]);
+            };
+            tunnels_table(root, dir)
+        }
         Some("include") => {
             let [_, file] = args else {
                 bail!("`include` takes one file, not {:?}", &args[1..]);
@@ -224,7 +234,7 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
         }
         Some(other) => bail!(
             "unknown figures generator {other:?} (known: runs, logs, claim, pauses, roundtrip, \
-             compare-table, compute, floor, wake-modes, pairs, include)"
+             compare-table, compute, floor, wake-modes, pairs, tunnels, include)"
         ),
         None => bail!("a figures marker without a generator"),
     }
