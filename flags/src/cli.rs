@@ -456,7 +456,7 @@ impl DesignFlags {
         let np = (h / ts).round();
         if np > common::design::MAX_NP as f64 {
             return Err(UsageError(format!(
-                "--horizon-s {h}: at the period of {} ms that is Np = {np} samples, more than {};                  shorten the horizon or give --np",
+                "--horizon-s {h}: at the period of {} ms that is Np = {np} samples, more than {}; shorten the horizon or give --np",
                 self.model.period_ms,
                 common::design::MAX_NP
             )));
@@ -641,4 +641,30 @@ pub fn mend_bash_completion(script: &str, bin: &str) -> String {
     let wrong = format!("{}__subcmd__", bin.replace('-', "__subcmd__"));
     let right = format!("{}__subcmd__", bin.replace('-', "__"));
     script.replace(&wrong, &right)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Design {
+        #[command(flatten)]
+        d: DesignFlags,
+    }
+
+    #[test]
+    fn a_horizon_too_long_for_the_period_is_one_line_naming_both() {
+        let t = Design::try_parse_from(["t", "--horizon-s", "100", "--period-ms", "0.1"])
+            .expect("flags parse");
+        let e = t.d.np().expect_err("Np beyond MAX_NP").to_string();
+        assert!(
+            e.starts_with("--horizon-s 100: at the period of 0.1 ms"),
+            "{e}"
+        );
+        assert!(e.contains("; shorten the horizon or give --np"), "{e}");
+        assert!(!e.contains("  "), "a run of spaces in {e:?}");
+        assert!(!e.contains('\n'), "{e:?}");
+    }
 }
