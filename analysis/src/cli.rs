@@ -150,12 +150,17 @@ impl PairsCmd {
                 .strip_prefix(base)
                 .unwrap_or(&self.dir)
                 .join("pairs.svg");
+            // the table as a figures block, so that `pendulum-analyze docs` checks it
+            let rel = self.dir.display().to_string();
+            let block = crate::docfigs::pairs_table(Path::new("."), &rel)?;
             let section = format!(
                 "## How the loop's cost grows with the number of loops\n\n\
                  `scripts/scale_pairs.sh` runs K independent plant/controller pairs at once, each \
                  in its own domain, pinned round-robin to the two CPUs, SCHED_FIFO 80, 10 ms \
-                 period, the CPU latency target held; p99 over every cycle of every pair.\n\n{md}\n\
-                 ![p99 against K]({})\n",
+                 period, the CPU latency target held; p99 over every cycle of every pair.\n\n\
+                 {}pairs {rel} -->\n{block}{}\n\n![p99 against K]({})\n",
+                crate::docfigs::OPEN,
+                crate::docfigs::CLOSE,
                 img.display()
             );
             std::fs::write(file, crate::pairs::with_section(&old, &section))
