@@ -143,12 +143,12 @@ fn a_comparison_leaves_a_fallen_run_out_of_its_verdict_and_marks_its_row() {
 #[test]
 fn every_generated_table_names_its_runs_machine_and_flags() {
     // the closing sentence of every table generator (not of `logs` and `pauses`, which are
-    // lists and a sentence, nor `include`, which names its file)
+    // lists and a sentence, nor `include`, which names its file, nor `sim`: offline, no run)
     let root = root();
     for f in analysis::cli::markdown_files(root).unwrap() {
         let text = std::fs::read_to_string(&f).unwrap();
         for b in blocks(&text).unwrap() {
-            if ["logs", "pauses", "include"].contains(&b.args[0].as_str()) {
+            if ["logs", "pauses", "include", "sim"].contains(&b.args[0].as_str()) {
                 continue;
             }
             let body = &text[b.body.clone()];

@@ -66,6 +66,9 @@
 //!   with `tunnel-A.cpu`): the loop's round trip p50 / p99 / max and min, the CPU share of
 //!   each host's tunnel over its lifetime, the tracking.
 //!
+//! - `sim PREFIX LAW…`: offline simulations (`controller-proc simulate … --json >
+//!   PREFIX-LAW.json`): per law its IAE, max |u|, 2 % settling time and final error.
+//!
 //! - `include FILE`: a committed text file whose lines are already the figures (the stdout of
 //!   a manual experiment kept beside the runs, e.g. `docs/results/warm/cold_step.txt`),
 //!   quoted whole, with the sentence that names it.
@@ -88,10 +91,12 @@ use crate::run::Run;
 mod comparisons;
 mod machine;
 mod runs;
+mod sim;
 
 pub use comparisons::{claim_table, compare_table, compute_table, roundtrip_table};
 pub use machine::{floor_table, pairs_table, tunnels_table, wake_modes_table};
 pub use runs::{Column, RUN_COLUMNS, last_lines, pauses, runs_table};
+pub use sim::sim_table;
 
 /// The opening marker's start; the generator and its arguments follow, then ` -->`.
 pub const OPEN: &str = "<!-- figures: ";
@@ -226,6 +231,12 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
             };
             tunnels_table(root, dir)
         }
+        Some("sim") => {
+            let Some((prefix, laws)) = args[1..].split_first() else {
+                bail!("`sim` takes a file prefix and one or more laws");
+            };
+            sim_table(root, prefix, laws)
+        }
         Some("include") => {
             let [_, file] = args else {
                 bail!("`include` takes one file, not {:?}", &args[1..]);
@@ -234,7 +245,7 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
         }
         Some(other) => bail!(
             "unknown figures generator {other:?} (known: runs, logs, claim, pauses, roundtrip, \
-             compare-table, compute, floor, wake-modes, pairs, tunnels, include)"
+             compare-table, compute, floor, wake-modes, pairs, tunnels, sim, include)"
         ),
         None => bail!("a figures marker without a generator"),
     }
