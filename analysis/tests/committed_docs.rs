@@ -148,7 +148,7 @@ fn every_generated_table_names_its_runs_machine_and_flags() {
     for f in analysis::cli::markdown_files(root).unwrap() {
         let text = std::fs::read_to_string(&f).unwrap();
         for b in blocks(&text).unwrap() {
-            if ["logs", "pauses", "include", "sim"].contains(&b.args[0].as_str()) {
+            if ["logs", "pauses", "include", "quote", "sim"].contains(&b.args[0].as_str()) {
                 continue;
             }
             let body = &text[b.body.clone()];

@@ -71,7 +71,8 @@
 //!
 //! - `include FILE`: a committed text file whose lines are already the figures (the stdout of
 //!   a manual experiment kept beside the runs, e.g. `docs/results/warm/cold_step.txt`),
-//!   quoted whole, with the sentence that names it.
+//!   quoted whole, with the sentence that names it; `quote FILE` the same in a code fence
+//!   (a run's `report.txt`).
 //!
 //! Every table closes with the sentence of [`about`]: which run directories, which machine
 //! (each report's `machine`, every distinct one) and which flags (each process's command line
@@ -237,15 +238,15 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
             };
             sim_table(root, prefix, laws)
         }
-        Some("include") => {
+        Some(g @ ("include" | "quote")) => {
             let [_, file] = args else {
-                bail!("`include` takes one file, not {:?}", &args[1..]);
+                bail!("`{g}` takes one file, not {:?}", &args[1..]);
             };
-            include(root, file)
+            include(root, file, g == "quote")
         }
         Some(other) => bail!(
             "unknown figures generator {other:?} (known: runs, logs, claim, pauses, roundtrip, \
-             compare-table, compute, floor, wake-modes, pairs, tunnels, sim, include)"
+             compare-table, compute, floor, wake-modes, pairs, tunnels, sim, include, quote)"
         ),
         None => bail!("a figures marker without a generator"),
     }
@@ -330,13 +331,19 @@ fn rehearsal_of(runs: &[Run]) -> &'static str {
     }
 }
 
-/// The `include FILE` block (see the module docs).
-fn include(root: &Path, file: &str) -> Result<String> {
+/// The `include FILE` and `quote FILE` blocks (see the module docs).
+fn include(root: &Path, file: &str, fenced: bool) -> Result<String> {
     let path = root.join(file);
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     if text.trim().is_empty() {
         bail!("{file}: empty");
+    }
+    if fenced {
+        return Ok(format!(
+            "```\n{}\n```\n\n(`{file}`, quoted whole by `pendulum-analyze docs`.)\n",
+            text.trim_end()
+        ));
     }
     Ok(format!(
         "{}\n\nQuoted whole by `pendulum-analyze docs` from the committed `{file}` (a manual \
