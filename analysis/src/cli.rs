@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use common::{LawFamily, LawKind};
-use runtime::cli::UsageError;
+use flags::cli::UsageError;
 
 use crate::comparison::Comparison;
 use crate::run::Run;
@@ -138,7 +138,7 @@ impl PairsCmd {
         let md = crate::pairs::markdown(&levels, &self.dir);
         std::fs::write(self.dir.join("pairs.md"), &md)
             .with_context(|| format!("writing {}/pairs.md", self.dir.display()))?;
-        runtime::report::write_json(&self.dir.join("pairs.json"), &levels)?;
+        runfiles::report::write_json(&self.dir.join("pairs.json"), &levels)?;
         if let Err(e) = crate::pairs::plot(&levels, &self.dir.join("pairs")) {
             eprintln!("{}: warning: no plot: {e:#}", crate::PROGRAM);
         }
@@ -187,7 +187,7 @@ impl FloorCmd {
         let md = f.markdown();
         std::fs::write(self.dir.join("floor.md"), &md)
             .with_context(|| format!("writing {}/floor.md", self.dir.display()))?;
-        runtime::report::write_json(&self.dir.join("floor.json"), &f.json())?;
+        runfiles::report::write_json(&self.dir.join("floor.json"), &f.json())?;
         print!("{md}");
         Ok(())
     }
@@ -360,7 +360,7 @@ impl CompareCmd {
             )
             .into());
         }
-        runtime::report::prepare_out_dir(&self.out)?;
+        runfiles::report::prepare_out_dir(&self.out)?;
         let runs = load_all(&self.runs)?;
         let figure_runs = load_all(&self.figure_runs)?;
         let cyclictest = match &self.cyclictest {
@@ -370,7 +370,7 @@ impl CompareCmd {
             None => None,
         };
         let cmp = Comparison::new(runs, cyclictest)?;
-        runtime::report::write_json(&self.out.join("compare.json"), &cmp.json())?;
+        runfiles::report::write_json(&self.out.join("compare.json"), &cmp.json())?;
         let mut md = cmp.markdown();
         let font = plot::register_font();
         match &font {

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use anyhow::{Result, anyhow, bail};
 use common::{LawFamily, LawKind};
 use hdrhistogram::Histogram;
-use runtime::hist::Summary;
+use runfiles::hist::Summary;
 
 use crate::cyclictest::Cyclictest;
 use crate::hlog;

@@ -48,7 +48,7 @@ pub struct Trace {
 /// Reads t, r, y, u of the run's `trace.csv`, the first `seconds`.
 fn read_trace(run: &Run, seconds: f64, kind: &'static str) -> Result<Trace> {
     let path = run.trace_path();
-    let table = runtime::trace::Table::read(&path)?;
+    let table = runfiles::trace::Table::read(&path)?;
     let col = |n: &str| table.col(n).with_context(|| path.display().to_string());
     let (ct, cr, cy, cu) = (col("t")?, col("r")?, col("y")?, col("u")?);
     let mut tr = Trace {

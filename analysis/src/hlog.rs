@@ -5,22 +5,22 @@ use std::path::Path;
 
 use anyhow::Result;
 use hdrhistogram::Histogram;
-use runtime::hist::Summary;
+use runfiles::hist::Summary;
 
 /// An empty histogram with the runtime's range (1 ns .. 60 s, 3 digits).
 pub fn empty() -> Histogram<u64> {
     Histogram::new_with_bounds(
-        runtime::hist::LOWEST_NS,
-        runtime::hist::HIGHEST_NS,
-        runtime::hist::SIGFIG,
+        runfiles::hist::LOWEST_NS,
+        runfiles::hist::HIGHEST_NS,
+        runfiles::hist::SIGFIG,
     )
     .expect("valid bounds")
 }
 
 /// Adds every interval tagged `tag` (or untagged) of the interval log at `path`
-/// ([`runtime::hist::read_hlog_total`]); an error names the file.
+/// ([`runfiles::hist::read_hlog_total`]); an error names the file.
 pub fn read(path: &Path, tag: &str) -> Result<Histogram<u64>> {
-    runtime::hist::read_hlog_total(path, tag)
+    runfiles::hist::read_hlog_total(path, tag)
 }
 
 /// The summary of `h` (count, percentiles, max, mean; ns), as the runtime computes it.
@@ -36,11 +36,11 @@ mod tests {
     fn an_interval_log_written_by_the_runtime_reads_back_exactly() {
         let dir = std::env::temp_dir().join(format!("compare-hlog-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut h = runtime::hist::Hist::new("compute_ns", 1000).unwrap();
+        let mut h = runfiles::hist::Hist::new("compute_ns", 1000).unwrap();
         for v in [1200u64, 1300, 5000, 7, 250_000] {
             h.record(v);
         }
-        h.close_interval(runtime::clock::now_ns());
+        h.close_interval(runfiles::monotonic_ns());
         h.record(900);
         let path = dir.join("compute_ns.hlog");
         h.write_hlog(&path).unwrap();

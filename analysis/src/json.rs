@@ -1,6 +1,6 @@
 //! `compare.json`: every number of the comparison, per law and run-wide.
 
-use runtime::hist::Summary;
+use runfiles::hist::Summary;
 use serde_json::{Value, json};
 
 use crate::comparison::Comparison;

@@ -6,6 +6,6 @@ use analysis::PROGRAM;
 use analysis::cli::Cli;
 
 fn main() -> ExitCode {
-    let cli: Cli = runtime::cli::parse_or_exit(PROGRAM);
-    runtime::cli::exit_status(PROGRAM, cli.command.run())
+    let cli: Cli = flags::cli::parse_or_exit(PROGRAM);
+    flags::cli::exit_status(PROGRAM, cli.command.run())
 }

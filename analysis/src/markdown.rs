@@ -2,8 +2,8 @@
 
 use std::fmt::Write as _;
 
-use runtime::hist::Summary;
-use runtime::report::human_ns;
+use runfiles::hist::Summary;
+use runfiles::report::human_ns;
 
 use crate::comparison::Comparison;
 

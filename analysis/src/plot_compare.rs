@@ -7,7 +7,7 @@ use anyhow::{Result, bail};
 use common::LawKind;
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use runtime::report::human_ns;
+use runfiles::report::human_ns;
 
 use crate::comparison::Comparison;
 use crate::figures::Trace;

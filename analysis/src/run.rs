@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, anyhow, bail};
 use common::LawKind;
 use hdrhistogram::Histogram;
-use runtime::hist::Summary;
-use runtime::report::Report;
+use runfiles::hist::Summary;
+use runfiles::report::Report;
 use serde_json::{Value, json};
 
 /// One run directory, read: the law it ran, its scenario, model and period, and its report.
@@ -89,7 +89,7 @@ pub struct Qp {
 }
 
 impl Run {
-    /// Reads `dir/report.json` through the typed report ([`runtime::report::Report::load`]:
+    /// Reads `dir/report.json` through the typed report ([`runfiles::report::Report::load`]:
     /// any schema version, a missing, renamed or unknown key is an error naming the file and
     /// the key); the law must be one of [`LawKind::ALL`].
     pub fn load(dir: &Path) -> Result<Self> {
@@ -341,7 +341,7 @@ mod tests {
         let run = Run::load(&committed("ppid")).unwrap();
         assert_eq!(run.law(), LawKind::Ppid);
         let mut full = json!(run.report());
-        full["schema_version"] = json!(runtime::report::SCHEMA_VERSION);
+        full["schema_version"] = json!(runfiles::report::SCHEMA_VERSION);
         for key in ["law", "period_ns", "scenario", "model", "cycles"] {
             let mut r = full.clone();
             r.as_object_mut().unwrap().remove(key);

@@ -12,7 +12,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use common::LawKind;
 use plotters::style::RGBColor;
-use runtime::report::human_ns;
+use runfiles::report::human_ns;
 use serde_json::Value;
 
 use crate::scaling_plot::plot_scaling;
@@ -205,9 +205,9 @@ pub(crate) fn growth(b: f64) -> &'static str {
 /// Writes OUT/SCALING.md and IMG/scaling.svg/.png.
 pub fn run(dir: &Path, meta_path: &Path, out: &Path, img: &Path, command: &str) -> Result<()> {
     let (meta, pts) = load(dir, meta_path)?;
-    runtime::report::prepare_out_dir(out)?;
-    runtime::report::prepare_out_dir(img)?;
-    let machine = runtime::rt::machine_info();
+    runfiles::report::prepare_out_dir(out)?;
+    runfiles::report::prepare_out_dir(img)?;
+    let machine = runfiles::facts::machine_info();
     let mut s = String::new();
     let _ = writeln!(
         s,

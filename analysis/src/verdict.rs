@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use common::{LawFamily, LawKind};
-use runtime::report::human_ns;
+use runfiles::report::human_ns;
 
 use crate::comparison::{Comparison, LawRow};
 

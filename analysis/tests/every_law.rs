@@ -22,17 +22,17 @@ fn scratch(tag: &str) -> PathBuf {
 fn synthetic_run(root: &Path, law: LawKind, base_ns: u64) -> PathBuf {
     let dir = root.join(law.name());
     std::fs::create_dir_all(&dir).unwrap();
-    let mut h = runtime::hist::Hist::new("compute_ns", 64).unwrap();
+    let mut h = runfiles::hist::Hist::new("compute_ns", 64).unwrap();
     for i in 0..20 {
         h.record(base_ns + 10 * i);
     }
-    h.close_interval(runtime::clock::now_ns());
+    h.close_interval(runfiles::monotonic_ns());
     h.write_hlog(&dir.join("compute_ns.hlog")).unwrap();
     // a committed run's report (read through the upgrade), made this law's
     let template =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/results/runs/ppid/report.json");
-    let mut r = runtime::report::Report::load(&template).unwrap();
-    r.schema_version = runtime::report::SCHEMA_VERSION;
+    let mut r = runfiles::report::Report::load(&template).unwrap();
+    r.schema_version = runfiles::report::SCHEMA_VERSION;
     r.law = law.name().into();
     r.processes.controller.info.law = law.name().into();
     r.cycles = 20;

@@ -2,21 +2,21 @@
 //! status, written once in [`run_process`]; what differs between the plant and the controller
 //! is a [`Process`] (its checks and files, its ports and loop, its report, its summary).
 //!
-//! The steps, in order (the numbers of [`crate::lifecycle`] in brackets):
+//! The steps, in order (with the steps of [`crate::lifecycle`] they are):
 //!
-//! 1. the termination handler (SIGINT, SIGTERM and SIGHUP only set a flag from here on) [1];
-//! 2. [`Process::setup`]: every user input checked, nothing created yet [1]; then `--out`
+//! 1. the termination handler (SIGINT, SIGTERM and SIGHUP only set a flag from here on) (lifecycle step 1);
+//! 2. [`Process::setup`]: every user input checked, nothing created yet (lifecycle step 1); then `--out`
 //!    created and probed for writing;
 //! 3. `--check`: the results' disk space checked as the reservation would, then exit 0;
 //! 4. the results' disk space reserved ([`Results::reserve`]), `/dev/shm` checked for the
 //!    segments this process maps, the SIGBUS handler installed: all before shared memory;
-//! 5. the RT start-up ([`crate::lifecycle::rt_startup`]) [2];
-//! 6. [`Process::open`]: the ports and the loop [3];
+//! 5. the RT start-up ([`crate::lifecycle::rt_startup`]) (lifecycle step 2);
+//! 6. [`Process::open`]: the ports and the loop (lifecycle step 3);
 //! 7. [`crate::lifecycle::drive`]: the peer, its watch, the warm-up, [`Process::prepare`], the
-//!    loop on its thread [3.1–3.5]; then [`Process::stopped`] on every way out of `drive`
+//!    loop on its thread (lifecycle step 3.1–3.5); then [`Process::stopped`] on every way out of `drive`
 //!    (the process's helper threads end there), and an error before the loop ends the run;
 //! 8. the outcome unpacked ([`Ended`]), the watch on the peer read and dropped;
-//! 9. the results, **whatever the loop's end** [4]: [`Process::write_report`] (its JSON
+//! 9. the results, **whatever the loop's end** (lifecycle step 4): [`Process::write_report`] (its JSON
 //!    first), the resolved settings (`config.<process>.toml`), [`Process::write_data`]
 //!    (histograms, trace); each file is attempted and each failure is one line on stderr;
 //! 10. [`Process::summary`] on stderr; then the loop's error if it failed

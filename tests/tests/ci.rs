@@ -59,7 +59,7 @@ fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete_nor_a_websocket_st
             "-p",
             "observer",
         ])
-        .args(["-p", "analysis", "-p", "launcher"])
+        .args(["-p", "analysis", "-p", "launcher", "-p", "runfiles"])
         .output()
         .expect("cargo tree");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -101,4 +101,22 @@ fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete_nor_a_websocket_st
     // the live server's WebSocket stack is in pendulum-observe only
     assert!(trees["observer"].iter().any(|d| d == "foxglove"));
     assert!(trees["observer"].iter().any(|d| d == "tokio"));
+    // the run directory's data has no real-time layer, no flags and no libc beneath it, and
+    // the offline reader (pendulum-analyze) none of the real-time layer: the seam of
+    // docs/ARCHITECTURE.md, kept by the package graph itself
+    for (pkg, banned) in [
+        ("runfiles", &["iceoryx2", "clap", "libc", "runtime"][..]),
+        (
+            "analysis",
+            &["iceoryx2", "thread-priority", "signal-hook", "runtime"][..],
+        ),
+    ] {
+        let deps = &trees[pkg];
+        assert!(deps.len() > 10, "{pkg}: {deps:?}");
+        for b in banned {
+            assert!(!deps.iter().any(|d| d == b), "{pkg} depends on {b}");
+        }
+    }
+    // while the real-time binaries do hold the real-time layer (the check can fail)
+    assert!(trees["plant-proc"].iter().any(|d| d == "iceoryx2"));
 }

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use runtime::hist::Summary;
+use runfiles::hist::Summary;
 
 use super::runs::run_dirs;
 use super::{about, comparison_runs, human, rehearsal_of, ticked};

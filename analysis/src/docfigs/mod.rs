@@ -273,7 +273,7 @@ pub fn regenerate(text: &str, root: &Path) -> Result<String> {
 }
 
 fn human(ns: u64) -> String {
-    runtime::report::human_ns(ns as f64)
+    runfiles::report::human_ns(ns as f64)
 }
 
 /// `a / b` of two ns figures, with one unit when both are in ns (`87 / 460 ns`).

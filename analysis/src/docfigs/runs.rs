@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
-use runtime::hist::Summary;
+use runfiles::hist::Summary;
 
 use super::{about, human};
 use crate::run::Run;
@@ -21,7 +21,7 @@ fn us(ns: u64) -> String {
     format!("{:.2}", ns as f64 / 1000.0)
 }
 
-fn plant(r: &Run) -> &runtime::report::Report {
+fn plant(r: &Run) -> &runfiles::report::Report {
     r.report()
 }
 
