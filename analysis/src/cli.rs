@@ -8,9 +8,11 @@ use clap::{Args, Parser, Subcommand};
 use common::{LawFamily, LawKind};
 use flags::cli::UsageError;
 
-use crate::comparison::Comparison;
+use crate::compare::Comparison;
+use crate::compare::figures;
+use crate::plot::compare as plot_compare;
 use crate::run::Run;
-use crate::{PROGRAM, cyclictest, figures, plot, plot_compare, scaling};
+use crate::{PROGRAM, cyclictest, plot, scaling};
 
 /// Offline analysis of pendulum-rt's runs: compares the two-process runs of several laws,
 /// turns the scaling bench into SCALING.md, lists the laws.

@@ -41,29 +41,23 @@
 //!
 //! # Modules
 //! [`run`] is the only module that reads a `report.json`; [`cyclictest`] parses
-//! `cyclictest -q`; [`comparison`] checks the runs and gathers their distributions;
-//! [`json`], [`markdown`] and [`verdict`] write what `compare` reports; [`figures`] reads the
-//! traces of Fig. 2/3; [`palette`], [`plot`] and [`plot_compare`] draw; [`scaling`],
-//! [`scaling_tables`] and [`scaling_plot`] write SCALING.md; [`cli`] holds the subcommands.
+//! `cyclictest -q`; [`compare`] checks the runs and gathers their distributions, and its
+//! `json`, `markdown` and `verdict` write what `compare` reports (`figures` reads the traces of
+//! Fig. 2/3); [`plot`] draws (`plot::palette` the colours, `plot::compare` the comparison's
+//! figures); [`scaling`] (its data, tables and plot in three files) writes SCALING.md;
+//! [`pairs`] and [`floor`] tabulate the K-pairs and cyclictest runs; [`docfigs`] regenerates
+//! the docs' figure blocks; [`cli`] holds the subcommands.
 
 pub mod cli;
-pub mod comparison;
+pub mod compare;
 pub mod cyclictest;
 pub mod docfigs;
-pub mod figures;
 pub mod floor;
 pub mod hlog;
-pub mod json;
-pub mod markdown;
 pub mod pairs;
-pub mod palette;
 pub mod plot;
-pub mod plot_compare;
 pub mod run;
 pub mod scaling;
-pub mod scaling_plot;
-pub mod scaling_tables;
-pub mod verdict;
 
 /// The program's name, as it prefixes its messages.
 pub const PROGRAM: &str = "pendulum-analyze";

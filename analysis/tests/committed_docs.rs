@@ -121,7 +121,7 @@ fn a_comparison_leaves_a_fallen_run_out_of_its_verdict_and_marks_its_row() {
     for e in std::fs::read_dir(root().join("docs/results/runs")).unwrap() {
         runs.push(analysis::run::Run::load(&e.unwrap().path()).unwrap());
     }
-    let v = analysis::comparison::Comparison::new(runs, None)
+    let v = analysis::compare::Comparison::new(runs, None)
         .unwrap()
         .verdict();
     assert!(

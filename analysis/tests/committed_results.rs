@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use analysis::comparison::Comparison;
+use analysis::compare::Comparison;
 use analysis::cyclictest;
 use analysis::run::Run;
 use common::LawKind;

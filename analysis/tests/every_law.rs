@@ -4,8 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use analysis::comparison::Comparison;
-use analysis::palette::law_color;
+use analysis::compare::Comparison;
+use analysis::plot::palette::law_color;
 use analysis::run::Run;
 use common::{LawFamily, LawKind};
 use serde_json::json;

@@ -73,7 +73,7 @@ pub fn compare_table(root: &Path, dir: &str) -> Result<String> {
         &format!("`{dir}/runs/*` (the table of `pendulum-analyze compare`)"),
         &runs,
     );
-    let md = crate::comparison::Comparison::new(runs, None)?.markdown();
+    let md = crate::compare::Comparison::new(runs, None)?.markdown();
     let table: Vec<&str> = md
         .lines()
         .skip_while(|l| !l.starts_with("| law |"))

@@ -63,7 +63,7 @@ pub fn floor_table(root: &Path, dirs: &[String]) -> Result<String> {
             (Some(a), Some(b)) => format!("{a} / {b} / {} µs", pooled.max_us),
             _ => "— (not run)".to_string(),
         };
-        let cmp = crate::comparison::Comparison::new(runs.clone(), None)?;
+        let cmp = crate::compare::Comparison::new(runs.clone(), None)?;
         let (Some(w), Some((p, _))) = (cmp.wake_all, cmp.probe_all.as_ref()) else {
             bail!("{dir}: a run without the plant's or the probe's wake-up log");
         };

@@ -74,7 +74,7 @@
 //!   quoted whole, with the sentence that names it; `quote FILE` the same in a code fence
 //!   (a run's `report.txt`).
 //!
-//! Every table closes with the sentence of [`about`]: which run directories, which machine
+//! Every table closes with the sentence of `about`: which run directories, which machine
 //! (each report's `machine`, every distinct one) and which flags (each process's command line
 //! in its report, `--domain` and `--out` left out: the flags every run passed alike, then the
 //! names of those that differ between the runs).

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use common::{LawFamily, LawKind};
 use runfiles::report::human_ns;
 
-use crate::comparison::{Comparison, LawRow};
+use crate::compare::{Comparison, LawRow};
 
 impl Comparison {
     /// The verdict paragraph, worded from the numbers of this comparison. A law whose

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use common::LawKind;
 
-use crate::scaling::{Point, Variant, constrained_name, fit, get, growth, ns};
+use super::model::{Point, Variant, constrained_name, fit, get, growth, ns};
 
 /// The table of step costs, one row per (Np, Nc) of the hanging sweep, one column per variant;
 /// the sweeps and limit hits of the first constrained law's `-active` variant.

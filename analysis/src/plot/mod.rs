@@ -1,6 +1,9 @@
 //! Plotting helpers shared by every plot (plotters; each plot is written as SVG and PNG): the
 //! font, the legend, log axes with round ticks, percentile curves.
 
+pub mod compare;
+pub mod palette;
+
 use std::path::PathBuf;
 use std::sync::OnceLock;
 

@@ -9,9 +9,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use runfiles::report::human_ns;
 
-use crate::comparison::Comparison;
-use crate::figures::Trace;
-use crate::palette::law_color as color;
+use crate::compare::Comparison;
+use crate::compare::figures::Trace;
+use crate::plot::palette::law_color as color;
 use crate::plot::{Curve, curve, keyed, legend, log_ticks, pe, us_label};
 
 /// compute_percentiles.svg/.png: every law's compute time by percentile, with the

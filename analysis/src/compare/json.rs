@@ -3,7 +3,7 @@
 use runfiles::hist::Summary;
 use serde_json::{Value, json};
 
-use crate::comparison::Comparison;
+use crate::compare::Comparison;
 
 impl Comparison {
     /// compare.json: per law (in [`common::LawKind::ALL`] order) its compute distribution,

@@ -6,8 +6,8 @@ use anyhow::{Result, bail};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::model::{Point, Variant, fit};
 use crate::plot::{self, legend, pe};
-use crate::scaling::{Point, Variant, fit};
 
 /// scaling.svg/.png: cost vs Np·Nc, log-log, one colour per variant ([`Variant::color`]); a
 /// fitted line for every variant but the `-active` ones (their cost follows the sweeps).

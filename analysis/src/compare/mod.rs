@@ -1,5 +1,10 @@
 //! The runs of one comparison, checked against each other, with their distributions.
 
+pub mod figures;
+pub mod json;
+pub mod markdown;
+pub mod verdict;
+
 use std::collections::BTreeMap;
 
 use anyhow::{Result, anyhow, bail};

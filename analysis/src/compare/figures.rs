@@ -7,7 +7,7 @@ use common::{
     Design, DesignParams, LawConfig, LawKind, ModelKind, PlantKind, PlantParams, Scenario,
 };
 
-use crate::comparison::Comparison;
+use crate::compare::Comparison;
 use crate::run::Run;
 
 /// The laws the paper's Fig. 2/3 show, in drawing order.

@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use runfiles::hist::Summary;
 use runfiles::report::human_ns;
 
-use crate::comparison::Comparison;
+use crate::compare::Comparison;
 
 impl Comparison {
     /// compare.md: the set-up, the compute table (one row per law), the machine's floor beside
