@@ -811,11 +811,11 @@ pub fn run(p: Plan, argv: &[OsString]) -> Result<Status> {
     drop(signals);
 
     if p.out.join("plant.json").is_file() && p.out.join("controller.json").is_file() {
-        let _ = Command::new(bin.join("controller-proc"))
-            .args(["report", "--out"])
-            .arg(&p.out)
-            .stdin(Stdio::null())
-            .status();
+        // the merge, in this process (`pendulum report`): the text report on stdout
+        let merged = crate::offline::report::ReportCmd { out: p.out.clone() }.run();
+        if let Err(e) = merged {
+            say!("error: merging the report: {e:#}");
+        }
     }
     if let Some(loops) = p.cyclictest {
         if interrupted.is_none() && p.out.join("report.json").is_file() {

@@ -10,8 +10,28 @@ use std::process::ExitCode;
 
 use clap::{Args, Command, FromArgMatches};
 use launcher::flags::{Routes, run_command};
+use launcher::offline::{design::DesignCmd, report::ReportCmd, simulate::SimulateCmd};
 use launcher::replay::ReplayCmd;
 use launcher::tools::{CompareArgs, PairsArgs, SoakArgs};
+
+/// What `pendulum replay` does, in `--help`.
+const REPLAY_ABOUT: &str = "Feed a run's recorded measurements (run.mcap) into a law open-loop: recorded and replayed torque and the step cost per cycle";
+
+/// The controller's offline commands (`design`, `simulate`, `report`), with the float and
+/// boolean rules of every program's flags (`runtime::cli::harden`).
+fn offline_commands() -> [Command; 3] {
+    [
+        runtime::cli::harden(DesignCmd::augment_args(Command::new("design")).about(
+            "Print the whole design (plant, augmented model, F, Φ, gains, observer, PID gains)",
+        )),
+        runtime::cli::harden(SimulateCmd::augment_args(Command::new("simulate")).about(
+            "Run the closed loop offline (docs/CONTROL.md S7) and print the trace and tracking metrics",
+        )),
+        runtime::cli::harden(ReportCmd::augment_args(Command::new("report")).about(
+            "Merge plant.json and controller.json of a run into report.json and report.txt",
+        )),
+    ]
+}
 
 /// `pendulum`'s own command, for its completion script.
 fn cmd_for_completion(routes: &Routes) -> Command {
@@ -20,13 +40,24 @@ fn cmd_for_completion(routes: &Routes) -> Command {
         .subcommand(CompareArgs::augment_args(Command::new("compare")))
         .subcommand(SoakArgs::augment_args(Command::new("soak")))
         .subcommand(PairsArgs::augment_args(Command::new("pairs")))
-        .subcommand(ReplayCmd::augment_args(Command::new("replay")))
+        .subcommand(ReplayCmd::augment_args(Command::new("replay")).about(REPLAY_ABOUT))
+        .subcommands(offline_commands())
         .subcommand(Command::new("completions"))
         .subcommand(Command::new("route"))
 }
 
 fn main() -> ExitCode {
     let argv: Vec<OsString> = std::env::args_os().collect();
+    // `controller-proc design|simulate|report|replay` replaces itself by this binary with
+    // argv[0] = controller-proc: the messages (and clap's usage lines) then name the program
+    // the user ran
+    let program = match argv
+        .first()
+        .and_then(|a| std::path::Path::new(a).file_name())
+    {
+        Some(n) if n == "controller-proc" => "controller-proc",
+        _ => "pendulum",
+    };
     let routes = match Routes::new() {
         Ok(r) => r,
         Err(e) => {
@@ -39,12 +70,13 @@ fn main() -> ExitCode {
         .about("The launcher of pendulum-rt: runs the plant and the controller as one run")
         .subcommand_required(true)
         .arg_required_else_help(true)
-        .after_help("Examples:\n  pendulum run\n  pendulum run --law gpc --period-ms 20\n  pendulum run --help")
+        .after_help("Examples:\n  pendulum run\n  pendulum run --law gpc --period-ms 20\n  pendulum run --help\n  pendulum design --model paper\n  pendulum simulate --law ppid --scenario ramp --csv -\n  pendulum report --out runs/last")
         .subcommand(run_command(&routes))
         .subcommand(CompareArgs::augment_args(Command::new("compare")))
         .subcommand(SoakArgs::augment_args(Command::new("soak")))
         .subcommand(PairsArgs::augment_args(Command::new("pairs")))
-        .subcommand(ReplayCmd::augment_args(Command::new("replay")))
+        .subcommand(ReplayCmd::augment_args(Command::new("replay")).about(REPLAY_ABOUT))
+        .subcommands(offline_commands())
         .subcommand(
             Command::new("completions")
                 .about("Print the shell completion script of one of pendulum-rt's programs")
@@ -94,7 +126,7 @@ fn main() -> ExitCode {
         Err(e) if !e.use_stderr() => e.exit(),
         Err(e) => {
             eprintln!(
-                "pendulum: {}",
+                "{program}: {}",
                 runtime::cli::one_line(&e.render().to_string())
             );
             return ExitCode::from(2);
@@ -147,15 +179,20 @@ fn main() -> ExitCode {
         Some(("soak", sm)) => Some(SoakArgs::from_arg_matches(sm).map(launcher::tools::soak)),
         Some(("pairs", sm)) => Some(PairsArgs::from_arg_matches(sm).map(launcher::tools::pairs)),
         Some(("replay", sm)) => Some(ReplayCmd::from_arg_matches(sm).map(|c| c.run().map(|()| 0))),
+        Some(("design", sm)) => Some(DesignCmd::from_arg_matches(sm).map(|c| c.run().map(|()| 0))),
+        Some(("simulate", sm)) => {
+            Some(SimulateCmd::from_arg_matches(sm).map(|c| c.run().map(|()| 0)))
+        }
+        Some(("report", sm)) => Some(ReportCmd::from_arg_matches(sm).map(|c| c.run().map(|()| 0))),
         _ => None,
     };
     if let Some(t) = tool {
         return match t {
             Ok(Ok(code)) => ExitCode::from(code),
-            Ok(Err(e)) => runtime::cli::exit_status("pendulum", Err(e)),
+            Ok(Err(e)) => runtime::cli::exit_status(program, Err(e)),
             Err(e) => {
                 eprintln!(
-                    "pendulum: {}",
+                    "{program}: {}",
                     runtime::cli::one_line(&e.render().to_string())
                 );
                 ExitCode::from(2)

@@ -1,4 +1,4 @@
-//! `controller-proc report`: merges the two processes' results into report.json/report.txt.
+//! `pendulum report` (and `controller-proc report`, which runs it): merges the two processes' results into report.json/report.txt.
 
 use std::path::PathBuf;
 
@@ -10,7 +10,7 @@ use clap::Args;
 pub struct ReportCmd {
     /// The run directory both processes wrote to (plant.json, controller.json).
     #[arg(long, default_value = "runs/last")]
-    out: PathBuf,
+    pub out: PathBuf,
 }
 
 impl ReportCmd {

@@ -1,4 +1,4 @@
-//! `controller-proc design`: the whole design, readable or as one JSON object.
+//! `pendulum design` (and `controller-proc design`, which runs it): the whole design, readable or as one JSON object.
 
 use anyhow::Result;
 use clap::Args;

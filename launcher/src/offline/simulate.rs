@@ -1,4 +1,4 @@
-//! `controller-proc simulate`: the offline closed loop of docs/CONTROL.md S7.
+//! `pendulum simulate` (and `controller-proc simulate`, which runs it): the offline closed loop of docs/CONTROL.md S7.
 
 use std::io::Write;
 
