@@ -5,7 +5,8 @@
 #   sudo scripts/run_two_hosts.sh [--law L] [--cycles N] [--period-ms P] [--out DIR]
 #                                 [--netem "ARGS"] [--shaper auto|netem|relay]
 #                                 [--cut-at-s S [--cut-s D]] [--tunnel PATH] [--tunnel-poll MS]
-#                                 [--no-reactive] [--port N] [other flags passed through]
+#                                 [--no-reactive] [--port N] [--tunnel-wrap "CMD"]
+#                                 [other flags passed through]
 #
 # Host A runs plant-proc and a tunnel, host B controller-proc and a tunnel. Each host is its
 # own mount namespace with a private /dev/shm and /tmp (no shared memory can leak between
@@ -29,6 +30,13 @@
 # default 10; --no-reactive: polling alone), the tunnel binary from --tunnel, else
 # $IOX2_LINK_TUNNEL_ZENOH, else iox2-link-tunnel-zenoh on PATH, else where .ci/run installs it
 # (<target>/tools/zenoh-tunnel/bin/).
+# --tunnel-wrap "CMD": each host's tunnel runs as `CMD <tunnel> <its flags>` (CMD split on
+# spaces; {host} in it becomes A or B, {cpu} becomes 0 on A and 1 on B), e.g.
+# --tunnel-wrap "chrt -f 70 taskset -c {cpu}" (SCHED_FIFO 70, A's tunnel on CPU 0, B's on 1), or
+# --tunnel-wrap "strace -f -tt -T -o DIR/strace-{host}.txt" (a timeline of its system calls).
+# CMD must exec the tunnel (chrt, taskset, nice do) for the CPU share in link.txt to be the
+# tunnel's; under strace it is strace's own. The wrap's children (the tunnel under strace or
+# perf trace) get SIGTERM with it at the end. link.txt names the wrap. Default: none.
 # Flags that run.sh passes to one process or both are passed the same way (--model,
 # --scenario, --plant, --wake, --domain, --priority, --controller-loss-ms, ...). Nothing is
 # pinned: both hosts share this machine's CPUs. The plant's rehearsal is off (--rehearsal-us 0)
@@ -46,7 +54,7 @@ cd "$here"
 me=run_two_hosts.sh
 
 law=ppid cycles=100 period=100 out="" netem="" tunnel="" poll=10 reactive=1 port=7447
-shaper=auto cut_at="" cut_s=1
+shaper=auto cut_at="" cut_s=1 tunnel_wrap=""
 domain="two-$$-$(od -An -N3 -tx1 /dev/urandom | tr -d ' \n')"
 plant_args=() ctrl_args=() rest=()
 # the other flags (and their values) go to plant-proc, controller-proc or both: the launcher
@@ -69,6 +77,7 @@ while [ $# -gt 0 ]; do
     --tunnel-poll) need "$@"; poll=$2; shift 2 ;;
     --no-reactive) reactive=0; shift ;;
     --port) need "$@"; port=$2; shift 2 ;;
+    --tunnel-wrap) need "$@"; tunnel_wrap=$2; shift 2 ;;
     --domain) need "$@"; domain=$2; shift 2 ;;
     *) rest+=("$1"); shift ;;
   esac
@@ -222,7 +231,13 @@ for _ in $(seq 400); do
   kill -0 $pp 2>/dev/null || break
   sleep 0.025
 done
-(cd "$WORK/$h" && exec "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
+wrap=()
+if [ -n "$TUNNEL_WRAP" ]; then
+  cpu=0; [ "$h" = A ] || cpu=1
+  w=${TUNNEL_WRAP//\{host\}/$h}; w=${w//\{cpu\}/$cpu}
+  read -r -a wrap <<<"$w"
+fi
+(cd "$WORK/$h" && exec ${wrap[@]+"${wrap[@]}"} "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
 tp=$!
 trap "kill -TERM $pp 2>/dev/null" INT TERM
 rc=0
@@ -231,6 +246,8 @@ while :; do wait $pp && { rc=0; break; } || rc=$?; kill -0 $pp 2>/dev/null || br
 if [ -r /proc/$tp/stat ]; then
   echo "$(cut -d" " -f14,15,22 /proc/$tp/stat) $(getconf CLK_TCK) $(cut -d" " -f1 /proc/uptime)" >"$OUT/tunnel-$h.cpu"
 fi
+# a --tunnel-wrap (strace, perf trace) may outlive its TERM while the tunnel runs: its children too
+for c in $(cat /proc/$tp/task/*/children 2>/dev/null); do kill -TERM $c 2>/dev/null; done
 kill -TERM $tp 2>/dev/null; wait $tp 2>/dev/null
 exit $rc
 '
@@ -292,6 +309,7 @@ echo "{ mode: \"peer\", connect: { endpoints: [\"tcp/127.0.0.1:$b_port\"] }, $sc
     *) echo "shaper: none" ;;
   esac
   echo "tunnel: $tunnel ${tunnel_flags[*]} (reactive=$reactive)"
+  [ -z "$tunnel_wrap" ] || echo "tunnel wrap: $tunnel_wrap"
   echo "zenoh: A listens on tcp/127.0.0.1:$port, B connects to tcp/127.0.0.1:$b_port, on the loopback of network namespace $ns"
   [ -z "$cut_at" ] || echo "link cut: loopback down $cut_at s after the hosts started, up $cut_s s later"
 } >"$out/link.txt"
@@ -299,7 +317,7 @@ if command -v ping >/dev/null 2>&1; then
   ip netns exec "$ns" ping -n -q -c 20 -i 0.05 127.0.0.1 2>&1 | tail -n 2 >>"$out/link.txt" || true
 fi
 
-export WORK="$work" OUT="$out" DOMAIN="$domain" TUNNEL="$tunnel" TUNNEL_FLAGS="${tunnel_flags[*]}" REACTIVE="$reactive"
+export WORK="$work" OUT="$out" DOMAIN="$domain" TUNNEL="$tunnel" TUNNEL_FLAGS="${tunnel_flags[*]}" REACTIVE="$reactive" TUNNEL_WRAP="$tunnel_wrap"
 enter=(ip netns exec "$ns" unshare --mount --propagation private -- bash -c "$host_script" host)
 "${enter[@]}" A pendulum/state "$out/plant.log" "${plant_cmd[@]}" &
 a_pid=$!

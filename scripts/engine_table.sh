@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# pendulum-rt: the tables of docs/results/two-hosts/engine/README.md, generated from the run
+# directories committed there (issue 22: zenoh alone beside the loop's two-host runs).
+#
+#   scripts/engine_table.sh [DIR]      (default docs/results/two-hosts/engine)
+#
+# Every subdirectory of DIR with a ping.json (scripts/zenoh_pingpong.sh) is a row of the zenoh
+# table: its settings, round trip min/p50/p90/p99/max in µs, lost pings, the CPU share of ping
+# and pong (the last line of ping.log / pong.log), its time. Every subdirectory with a
+# report.json and a link.txt (scripts/run_two_hosts.sh) is a row of the loop table: the tunnel's
+# flags and wrap (link.txt), period, cycles, deadline misses, lost, controller losses, round
+# trip (the plant's round_trip_ns) p50/p99/max and the count it has, each tunnel's CPU share
+# (link.txt), final tracking error, whether the pendulum held (max |e| <= 1 rad, as
+# pendulum-analyze's Run::fell) and its start time. Prints Markdown on stdout; reads only.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+dir=${1:-$here/docs/results/two-hosts/engine}
+exec python3 - "$dir" <<'EOF'
+import json, os, re, sys
+root = sys.argv[1]
+subs = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d)))
+
+def cpu_line(path):
+    try:
+        lines = [l for l in open(path) if "% of one CPU" in l]
+    except OSError:
+        return "—"
+    m = re.search(r"([0-9.]+) % of one CPU", lines[-1]) if lines else None
+    return f"{m.group(1)} %" if m else "—"
+
+def ms(ns):
+    return f"{ns / 1e6:.2f}"
+
+print("### zenoh alone (`scripts/zenoh_pingpong.sh`), round trip in µs\n")
+print("| run | publisher | lowlatency | pings | min | p50 | p90 | p99 | max | lost | CPU ping; pong | time (UTC) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+for d in subs:
+    p = os.path.join(root, d)
+    f = os.path.join(p, "ping.json")
+    if not os.path.isfile(f):
+        continue
+    j = json.load(open(f))
+    rt = j["round_trip_us"]
+    t = ""
+    for l in open(os.path.join(p, "run.txt")):
+        if l.startswith("time: "):
+            t = l[6:].strip()
+    print(f"| `{d}` | {j['publisher'].split(' ')[0]} | {str(j['lowlatency']).lower()} | {j['count']} | "
+          f"{rt['min']:.0f} | {rt['p50']:.0f} | {rt['p90']:.0f} | {rt['p99']:.0f} | {rt['max']:.0f} | {j['lost']} | "
+          f"{cpu_line(os.path.join(p, 'ping.log'))}; {cpu_line(os.path.join(p, 'pong.log'))} | {t} |")
+
+print("\n### the loop across the tunnel (`scripts/run_two_hosts.sh --law ppid`), round trip in ms\n")
+print("| run | tunnel flags | wrap | period | cycles | deadline misses | lost | controller losses | round trip p50 / p99 / max (count) | tunnel CPU A; B | final e | pendulum | start (UTC) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+for d in subs:
+    p = os.path.join(root, d)
+    rj, lt = os.path.join(p, "report.json"), os.path.join(p, "link.txt")
+    if not (os.path.isfile(rj) and os.path.isfile(lt)):
+        continue
+    r = json.load(open(rj))
+    link = open(lt).read()
+    flags = re.search(r"^tunnel: \S+ (.*) \(reactive=\d\)$", link, re.M)
+    wrap = re.search(r"^tunnel wrap: (.*)$", link, re.M)
+    cpu = dict(re.findall(r"^tunnel ([AB]): .*?([0-9.]+) % of one CPU$", link, re.M))
+    rt = r["histograms"]["round_trip_ns"]
+    e = r["metrics"]["max_abs_e"]
+    held = "held" if e is not None and e == e and abs(e) <= 1.0 else "**fell**: no result"
+    sup = r.get("supervisor") or {}
+    print(f"| `{d}` | `{flags.group(1) if flags else '?'}` | {('`' + wrap.group(1) + '`') if wrap else '—'} | "
+          f"{r['period_ns'] / 1e6:g} ms | {r['cycles']} | {r['deadline_misses']} | {r['lost_samples']} | "
+          f"{sup.get('controller_losses', '—')} | {ms(rt['p50'])} / {ms(rt['p99'])} / {ms(rt['max'])} ({rt['count']}) | "
+          f"{cpu.get('A', '—')} %; {cpu.get('B', '—')} % | {r['metrics']['final_e']:.1e} | {held} | {r['start_time']} |")
+EOF
