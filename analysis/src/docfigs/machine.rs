@@ -250,6 +250,36 @@ fn tunnel_cpu(path: &Path) -> Result<f64> {
     Ok(100.0 * (utime + stime) / hz / life)
 }
 
+/// The relay's lateness per direction (`->; <-`) from a run's `link-delay.log` ("—" when the
+/// run had no relay): the "written after their due time by at most X ms" of each closed
+/// connection, the largest per direction.
+fn relay_late(log: &Path) -> Result<String> {
+    if !log.is_file() {
+        return Ok("—".into());
+    }
+    let text =
+        std::fs::read_to_string(log).with_context(|| format!("reading {}", log.display()))?;
+    let mut late = [None::<f64>; 2];
+    for l in text.lines() {
+        let dir = if l.contains(" -> closed:") {
+            0
+        } else if l.contains(" <- closed:") {
+            1
+        } else {
+            continue;
+        };
+        let ms = l
+            .split("by at most ")
+            .nth(1)
+            .and_then(|r| r.split(" ms").next())
+            .and_then(|v| v.parse::<f64>().ok())
+            .with_context(|| format!("{}: no lateness in {l:?}", log.display()))?;
+        late[dir] = Some(late[dir].map_or(ms, |m: f64| m.max(ms)));
+    }
+    let f = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.1} ms"));
+    Ok(format!("{}; {}", f(late[0]), f(late[1])))
+}
+
 /// The `tunnels DIR` table (see the module docs).
 pub fn tunnels_table(root: &Path, dir: &str) -> Result<String> {
     let path = root.join(dir);
@@ -263,7 +293,7 @@ pub fn tunnels_table(root: &Path, dir: &str) -> Result<String> {
         bail!("{}: no run directory with tunnel-A.cpu", path.display());
     }
     let mut s = String::from(
-        "| run | period | cycles | deadline misses | lost | round trip p50 / p99 / max | round trip min | tunnel CPU A; B | final e | 2 % settling | pendulum |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| run | period | cycles | deadline misses | lost | round trip p50 / p99 / max | round trip min | tunnel CPU A; B | relay late at most ->; <- | final e | 2 % settling | pendulum |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut runs = Vec::new();
     for d in &dirs {
@@ -271,7 +301,7 @@ pub fn tunnels_table(root: &Path, dir: &str) -> Result<String> {
         let rt = r.report().histograms.round_trip_ns;
         let m = &r.report().metrics;
         s.push_str(&format!(
-            "| `{}` | {} | {} | {} | {} | {} / {} / {} | {} | {:.1} %; {:.1} % | {:.1e} | {} | {} |\n",
+            "| `{}` | {} | {} | {} | {} | {} / {} / {} | {} | {:.1} %; {:.1} % | {} | {:.1e} | {} | {} |\n",
             d.file_name().unwrap_or_default().to_string_lossy(),
             human(r.period_ns()),
             r.report().cycles,
@@ -283,6 +313,7 @@ pub fn tunnels_table(root: &Path, dir: &str) -> Result<String> {
             human(rt.min),
             tunnel_cpu(&d.join("tunnel-A.cpu"))?,
             tunnel_cpu(&d.join("tunnel-B.cpu"))?,
+            relay_late(&d.join("link-delay.log"))?,
             m.final_e,
             m.settling_time_2pct
                 .map_or("never".to_string(), |t| format!("{t:.2} s")),
@@ -300,7 +331,9 @@ pub fn tunnels_table(root: &Path, dir: &str) -> Result<String> {
             "the {} two-host run directories of `{dir}` (each run's `report.json`, \
              `round_trip_ns`: the plant's own clock; tunnel CPU = (utime + stime) / lifetime of \
              each tunnel process, from its `tunnel-A.cpu` (host A, the plant's) and \
-             `tunnel-B.cpu` (host B, the controller's))",
+             `tunnel-B.cpu` (host B, the controller's); relay late = how long after its due \
+             time the `link-delay` relay wrote a chunk, at most, per direction, from its \
+             `link-delay.log` (— without the relay))",
             runs.len()
         ),
         &runs,
