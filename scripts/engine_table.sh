@@ -2,7 +2,10 @@
 # pendulum-rt: the tables of docs/results/two-hosts/engine/README.md, generated from the run
 # directories committed there (issue 22: zenoh alone beside the loop's two-host runs).
 #
-#   scripts/engine_table.sh [DIR]      (default docs/results/two-hosts/engine)
+#   scripts/engine_table.sh [DIR]        (default docs/results/two-hosts/engine)
+#   scripts/engine_table.sh --into FILE [DIR]   replace FILE's block between the lines
+#                                 <!-- engine_table --> and <!-- /engine_table --> with it
+#   scripts/engine_table.sh --check FILE [DIR]  exit 1 if that block is not what it prints
 #
 # Every subdirectory of DIR with a ping.json (scripts/zenoh_pingpong.sh) is a row of the zenoh
 # table: its settings, round trip min/p50/p90/p99/max in µs, lost pings, the CPU share of ping
@@ -11,13 +14,18 @@
 # flags and wrap (link.txt), period, cycles, deadline misses, lost, controller losses, round
 # trip (the plant's round_trip_ns) p50/p99/max and the count it has, each tunnel's CPU share
 # (link.txt), final tracking error, whether the pendulum held (max |e| <= 1 rad, as
-# pendulum-analyze's Run::fell) and its start time. Prints Markdown on stdout; reads only.
+# pendulum-analyze's Run::fell), max |e| and its start time. Prints Markdown on stdout.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
+mode=print file=""
+case "${1:-}" in --into|--check) mode=${1#--}; file=$2; shift 2 ;; esac
 dir=${1:-$here/docs/results/two-hosts/engine}
-exec python3 - "$dir" <<'EOF'
-import json, os, re, sys
-root = sys.argv[1]
+exec python3 - "$dir" "$mode" "$file" <<'EOF'
+import io, json, os, re, sys
+root, mode, file = sys.argv[1], sys.argv[2], sys.argv[3]
+out = io.StringIO()
+def print(*a):
+    out.write(" ".join(str(x) for x in a) + "\n")
 subs = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d)))
 
 def cpu_line(path):
@@ -50,8 +58,8 @@ for d in subs:
           f"{cpu_line(os.path.join(p, 'ping.log'))}; {cpu_line(os.path.join(p, 'pong.log'))} | {t} |")
 
 print("\n### the loop across the tunnel (`scripts/run_two_hosts.sh --law ppid`), round trip in ms\n")
-print("| run | tunnel flags | wrap | period | cycles | deadline misses | lost | controller losses | round trip p50 / p99 / max (count) | tunnel CPU A; B | final e | pendulum | start (UTC) |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+print("| run | tunnel flags | wrap | period | cycles | deadline misses | lost | controller losses | round trip p50 / p99 / max (count) | tunnel CPU A; B | final e | max \\|e\\| | pendulum | start (UTC) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 for d in subs:
     p = os.path.join(root, d)
     rj, lt = os.path.join(p, "report.json"), os.path.join(p, "link.txt")
@@ -69,5 +77,20 @@ for d in subs:
     print(f"| `{d}` | `{flags.group(1) if flags else '?'}` | {('`' + wrap.group(1) + '`') if wrap else '—'} | "
           f"{r['period_ns'] / 1e6:g} ms | {r['cycles']} | {r['deadline_misses']} | {r['lost_samples']} | "
           f"{sup.get('controller_losses', '—')} | {ms(rt['p50'])} / {ms(rt['p99'])} / {ms(rt['max'])} ({rt['count']}) | "
-          f"{cpu.get('A', '—')} %; {cpu.get('B', '—')} % | {r['metrics']['final_e']:.1e} | {held} | {r['start_time']} |")
+          f"{cpu.get('A', '—')} %; {cpu.get('B', '—')} % | {r['metrics']['final_e']:.1e} | {e:.2f} | {held} | {r['start_time']} |")
+
+table = out.getvalue()
+if mode == "print":
+    sys.stdout.write(table)
+    sys.exit(0)
+text = open(file).read()
+m = re.search(r"(<!-- engine_table -->\n)(.*?)(<!-- /engine_table -->)", text, re.S)
+if not m:
+    sys.exit(f"engine_table.sh: {file} has no <!-- engine_table --> ... <!-- /engine_table --> block")
+new = text[:m.start(2)] + "\n" + table + "\n" + text[m.end(2):]
+if mode == "check":
+    if new != text:
+        sys.exit(f"engine_table.sh: {file}'s table is not what the run directories give (run with --into)")
+    sys.exit(0)
+open(file, "w").write(new)
 EOF
