@@ -13,8 +13,10 @@
 # report.json and a link.txt (scripts/run_two_hosts.sh) is a row of the loop table: the tunnel's
 # flags and wrap (link.txt), period, cycles, deadline misses, lost, controller losses, round
 # trip (the plant's round_trip_ns) p50/p99/max and the count it has, each tunnel's CPU share
-# (link.txt), final tracking error, whether the pendulum held (max |e| <= 1 rad, as
-# pendulum-analyze's Run::fell), max |e| and its start time. Prints Markdown on stdout.
+# (link.txt), the plant's wake probe's largest lateness (a machine stall shows there), final
+# tracking error, whether the pendulum held (max |e| <= 1 rad, as
+# pendulum-analyze's Run::fell), max |e| and its start time; then the timeline's figures
+# (timeline/*/hops.txt and spins.txt, as timeline/hops.py wrote them). Markdown on stdout.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 mode=print file=""
@@ -58,8 +60,8 @@ for d in subs:
           f"{cpu_line(os.path.join(p, 'ping.log'))}; {cpu_line(os.path.join(p, 'pong.log'))} | {t} |")
 
 print("\n### the loop across the tunnel (`scripts/run_two_hosts.sh --law ppid`), round trip in ms\n")
-print("| run | tunnel flags | wrap | period | cycles | deadline misses | lost | controller losses | round trip p50 / p99 / max (count) | tunnel CPU A; B | final e | max \\|e\\| | pendulum | start (UTC) |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+print("| run | tunnel flags | wrap | period | cycles | deadline misses | lost | controller losses | round trip p50 / p99 / max (count) | tunnel CPU A; B | probe wake max | final e | max \\|e\\| | pendulum | start (UTC) |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 for d in subs:
     p = os.path.join(root, d)
     rj, lt = os.path.join(p, "report.json"), os.path.join(p, "link.txt")
@@ -74,11 +76,23 @@ for d in subs:
     e = r["metrics"]["max_abs_e"]
     held = "held" if e is not None and e == e and abs(e) <= 1.0 else "**fell**: no result"
     sup = r.get("supervisor") or {}
+    pr = r["histograms"].get("probe_wake_lateness_ns")
+    probe = f"{pr['max'] / 1e6:.2f} ms" if pr else "—"
     print(f"| `{d}` | `{flags.group(1) if flags else '?'}` | {('`' + wrap.group(1) + '`') if wrap else '—'} | "
           f"{r['period_ns'] / 1e6:g} ms | {r['cycles']} | {r['deadline_misses']} | {r['lost_samples']} | "
           f"{sup.get('controller_losses', '—')} | {ms(rt['p50'])} / {ms(rt['p99'])} / {ms(rt['max'])} ({rt['count']}) | "
-          f"{cpu.get('A', '—')} %; {cpu.get('B', '—')} % | {r['metrics']['final_e']:.1e} | {e:.2f} | {held} | {r['start_time']} |")
+          f"{cpu.get('A', '—')} %; {cpu.get('B', '—')} % | {probe} | {r['metrics']['final_e']:.1e} | {e:.2f} | {held} | {r['start_time']} |")
 
+# the timeline's figures, as hops.py wrote them (timeline/*/hops.txt, spins.txt)
+tl = os.path.join(root, "timeline")
+if os.path.isdir(tl):
+    for d in sorted(os.listdir(tl)):
+        for f in ("hops.txt", "spins.txt"):
+            fp = os.path.join(tl, d, f)
+            if os.path.isfile(fp):
+                print(f"\n### timeline `{d}` (`{f}`, written by `timeline/hops.py`)\n")
+                for l in open(fp).read().strip().splitlines():
+                    print(l if l.startswith("|") or not l.strip() else l + "  ")
 table = out.getvalue()
 if mode == "print":
     sys.stdout.write(table)
