@@ -16,7 +16,7 @@
 # (link.txt), the plant's wake probe's largest lateness (a machine stall shows there), final
 # tracking error, whether the pendulum held (max |e| <= 1 rad, as
 # pendulum-analyze's Run::fell), max |e| and its start time; then the timeline's figures
-# (timeline/*/hops.txt and spins.txt, as timeline/hops.py wrote them). Markdown on stdout.
+# (timeline/*/hops.txt, phases.txt and spins.txt, as timeline/hops.py wrote them). Markdown on stdout.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 mode=print file=""
@@ -87,7 +87,7 @@ for d in subs:
 tl = os.path.join(root, "timeline")
 if os.path.isdir(tl):
     for d in sorted(os.listdir(tl)):
-        for f in ("hops.txt", "spins.txt"):
+        for f in ("hops.txt", "phases.txt", "spins.txt"):
             fp = os.path.join(tl, d, f)
             if os.path.isfile(fp):
                 print(f"\n### timeline `{d}` (`{f}`, written by `timeline/hops.py`)\n")

@@ -7,6 +7,11 @@ A and B compare directly.
   hops.py DIR [A_TCP A_WAKE A_PUT A_DELIVER A_EPOLL B_TCP B_WAKE B_PUT B_DELIVER B_EPOLL]
   (DIR/ptrace-A.txt[.xz], DIR/ptrace-B.txt[.xz]; the file descriptors, read off the trace as
   README.md says; without them only the spins are printed, which needs epoll_wait alone)
+  hops.py DIR --phases A_EPOLL A_DRAIN_FDS A_BRIDGE_FDS B_EPOLL B_DRAIN_FDS B_BRIDGE_FDS
+  (each spin of the main thread split at its first receive on an event bridge's listener:
+  from the wake listeners' drain to it, discover() and the sample bridges' propagation, which
+  makes no system call but the put's wake; from it to the next wait, the event bridges'
+  propagation; FDS comma-separated)
 
 Prints, per hop, the median/min/max over the cycles, in ms, and the tunnels' spins (main
 thread: from an epoll_wait's return to the next epoll_wait's entry)."""
@@ -48,6 +53,13 @@ def main():
     A, B = load(f"{d}/ptrace-A.txt"), load(f"{d}/ptrace-B.txt")
     a_main = min(e["tid"] for e in A if e["comm"].startswith("iox2"))
     b_main = min(e["tid"] for e in B if e["comm"].startswith("iox2"))
+    if len(sys.argv) > 2 and sys.argv[2] == "--phases":
+        a = sys.argv[3:9]
+        fds = lambda x: {int(v) for v in x.split(",")}
+        for name, ev, main_tid, ep, drain, bridge in (("A", A, a_main, int(a[0]), fds(a[1]), fds(a[2])),
+                                                     ("B", B, b_main, int(a[3]), fds(a[4]), fds(a[5]))):
+            phases(name, ev, main_tid, ep, drain, bridge)
+        return
     if len(sys.argv) < 12:
         spins(A, a_main, B, b_main, None, None)
         return
@@ -123,6 +135,22 @@ def main():
         if v:
             print(f"| {k} | {statistics.median(v):.3f} | {min(v):.3f} | {max(v):.3f} |")
     spins(A, a_main, B, b_main, a_ep, b_ep)
+
+def phases(name, ev, main_tid, ep, drain, bridge):
+    m = [e for e in ev if e["tid"] == main_tid]
+    waits = [j for j, e in enumerate(m) if e["call"] == "epoll_wait" and e["fd"] == ep]
+    disc, prop = [], []
+    for j, k in zip(waits, waits[1:]):
+        seg = m[j + 1:k]
+        dr = [x for x in seg if x["call"] == "recvfrom" and x["fd"] in drain]
+        br = [x for x in seg if x["call"] == "recvfrom" and x["fd"] in bridge]
+        if dr and br and br[0]["t"] > dr[-1]["end"]:
+            disc.append(br[0]["t"] - dr[-1]["end"])
+            prop.append(m[k]["t"] - br[0]["t"])
+    q = lambda v, p: sorted(v)[int(p * len(v))]
+    print(f"tunnel {name}: {len(disc)} spins split; drain -> first event-bridge receive (discover() + sample bridges) median {statistics.median(disc):.3f} ms "
+          f"(p10 {q(disc, 0.1):.3f}, p90 {q(disc, 0.9):.3f}); then the event bridges, median {statistics.median(prop):.3f} ms "
+          f"(p10 {q(prop, 0.1):.3f}, p90 {q(prop, 0.9):.3f})\n")
 
 def spins(A, a_main, B, b_main, a_ep, b_ep):
     """The main thread's spins: from an epoll_wait's return to its next epoll_wait (the
