@@ -15,8 +15,10 @@
 # trip (the plant's round_trip_ns) p50/p99/max and the count it has, each tunnel's CPU share
 # (link.txt), the plant's wake probe's largest lateness (a machine stall shows there), final
 # tracking error, whether the pendulum held (max |e| <= 1 rad, as
-# pendulum-analyze's Run::fell), max |e| and its start time; then the timeline's figures
-# (timeline/*/hops.txt, phases.txt and spins.txt, as timeline/hops.py wrote them). Markdown on stdout.
+# pendulum-analyze's Run::fell), max |e| and its start time. Then a summary per setting (the
+# run's name without its -N: ranges over its runs, fallen runs left out; the loop's round trip
+# p50 over zenoh's), and the timeline's figures (timeline/*/hops.txt, phases.txt, spins.txt, as
+# timeline/hops.py wrote them). Markdown on stdout.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 mode=print file=""
@@ -82,6 +84,53 @@ for d in subs:
           f"{r['period_ns'] / 1e6:g} ms | {r['cycles']} | {r['deadline_misses']} | {r['lost_samples']} | "
           f"{sup.get('controller_losses', '—')} | {ms(rt['p50'])} / {ms(rt['p99'])} / {ms(rt['max'])} ({rt['count']}) | "
           f"{cpu.get('A', '—')} %; {cpu.get('B', '—')} % | {probe} | {r['metrics']['final_e']:.1e} | {e:.2f} | {held} | {r['start_time']} |")
+
+# a summary per setting (the run's name without its trailing -N), ranges over its runs
+groups = {}
+for d in subs:
+    g = re.sub(r"-\d+$", "", d)
+    groups.setdefault(g, []).append(d)
+print("\n### summary per setting (ranges over its runs)\n")
+print("| setting | runs | round trip p50 | round trip p99 | deadline misses | tunnel CPU (each) | pendulums |")
+print("|---|---|---|---|---|---|---|")
+zen_p50 = {}
+loop_p50 = {}
+for g, ds in groups.items():
+    p50, p99, miss, cpus, fell = [], [], [], [], 0
+    kind = None
+    for d in ds:
+        p = os.path.join(root, d)
+        if os.path.isfile(os.path.join(p, "ping.json")):
+            kind = "zenoh"
+            rt = json.load(open(os.path.join(p, "ping.json")))["round_trip_us"]
+            p50.append(rt["p50"] / 1e3); p99.append(rt["p99"] / 1e3)
+        elif os.path.isfile(os.path.join(p, "report.json")):
+            kind = "loop"
+            r = json.load(open(os.path.join(p, "report.json")))
+            rt = r["histograms"]["round_trip_ns"]
+            e = r["metrics"]["max_abs_e"]
+            if not (e == e and abs(e) <= 1.0):
+                fell += 1
+                continue
+            p50.append(rt["p50"] / 1e6); p99.append(rt["p99"] / 1e6); miss.append(r["deadline_misses"])
+            cpus += [float(c) for c in re.findall(r"^tunnel [AB]: .*?([0-9.]+) % of one CPU$", open(os.path.join(p, "link.txt")).read(), re.M)]
+    if kind is None:
+        continue
+    rng = lambda v, f: (f"{f(min(v))}–{f(max(v))}" if min(v) != max(v) else f(v[0])) if v else "—"
+    msf = lambda x: f"{x:.2f} ms"
+    if kind == "zenoh":
+        zen_p50[g] = p50
+    else:
+        loop_p50[g] = p50
+    held = f"{len(ds) - fell} of {len(ds)} held" if kind == "loop" else "—"
+    print(f"| `{g}` | {len(ds)} | {rng(p50, msf)} | {rng(p99, msf)} | {rng(miss, str)} | {rng(cpus, lambda x: f'{x:.1f} %')} | {held} |")
+print("\nLoop runs whose pendulum fell are left out of their ranges (no result).  ")
+zd = zen_p50.get("zenoh-default", [])
+for g in ("loop-100ms", "loop-10ms"):
+    lp = loop_p50.get(g, [])
+    if zd and lp:
+        print(f"`{g}` round trip p50 / `zenoh-default` p50: {min(lp) / max(zd):.0f}–{max(lp) / min(zd):.0f}× "
+              f"(the issue's goal: ≤ 2×).  ")
 
 # the timeline's figures, as hops.py wrote them (timeline/*/hops.txt, spins.txt)
 tl = os.path.join(root, "timeline")
