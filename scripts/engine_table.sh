@@ -22,7 +22,12 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 mode=print file=""
-case "${1:-}" in --into|--check) mode=${1#--}; file=$2; shift 2 ;; esac
+case "${1:-}" in
+  -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+  --into|--check)
+    [ $# -ge 2 ] || { echo "engine_table.sh: error: $1 needs a FILE (e.g. docs/results/two-hosts/engine/README.md)" >&2; exit 2; }
+    mode=${1#--}; file=$2; shift 2 ;;
+esac
 dir=${1:-$here/docs/results/two-hosts/engine}
 exec python3 - "$dir" "$mode" "$file" <<'EOF'
 import io, json, os, re, sys

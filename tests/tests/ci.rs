@@ -120,3 +120,23 @@ fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete_nor_a_websocket_st
     // while the real-time binaries do hold the real-time layer (the check can fail)
     assert!(trees["plant-proc"].iter().any(|d| d == "iceoryx2"));
 }
+
+/// The engine tables of docs/results/two-hosts/engine/README.md (zenoh alone beside the loop's
+/// two-host runs) are what `scripts/engine_table.sh` computes from the run directories
+/// committed there: a figure typed into them, or a run added without regenerating, fails.
+#[test]
+fn the_engine_tables_are_the_ones_the_committed_runs_give() {
+    let root = workspace_root();
+    let o = std::process::Command::new(root.join("scripts/engine_table.sh"))
+        .arg("--check")
+        .arg(root.join("docs/results/two-hosts/engine/README.md"))
+        .output()
+        .expect("running scripts/engine_table.sh (needs bash and python3)");
+    assert!(
+        o.status.success(),
+        "docs/results/two-hosts/engine/README.md differs from its runs; regenerate with \
+         `scripts/engine_table.sh --into docs/results/two-hosts/engine/README.md`\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
