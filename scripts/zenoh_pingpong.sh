@@ -24,7 +24,7 @@
 # e.g. "chrt -f 70 taskset -c {cpu}". Nothing is pinned or prioritised otherwise (SCHED_OTHER).
 # Defaults: --count 1000 --interval-ms 10 --payload 64 --warmup 50 --port 7547
 # --out runs/<UTC time>-zenoh-pingpong-<pid> (not under /tmp or /dev/shm).
-# DIR gets ping.hgrm (µs), ping.json (the figures and settings), ping.log, pong.log,
+# DIR gets ping.percentiles-us.txt (HdrHistogram's percentile distribution, µs), ping.json (the figures and settings), ping.log, pong.log,
 # zenoh-A.json5, zenoh-B.json5, and run.txt (command, time, kernel, CPU, load average); each
 # process's CPU share over its life is the last line of ping.log and pong.log.
 # The binary is built if missing (nice -n 19, target/tools/zenoh-tunnel-build, where .ci/run

@@ -3,7 +3,8 @@
 //! payload carrying a sequence number, blocks until the echo with that number arrives, and
 //! records the round trip (std `Instant`, i.e. `CLOCK_MONOTONIC`) into an HdrHistogram, `--count`
 //! times with `--interval-ms` between pings. It prints p50/p90/p99/max in µs and writes
-//! `<out>.hgrm` (HdrHistogram percentile distribution, values in µs) and `<out>.json`.
+//! `<out>.percentiles-us.txt` (HdrHistogram's percentile distribution, values in µs: not the
+//! project's `.hgrm`, which is in ns with its `.hlog` beside it) and `<out>.json`.
 //!
 //! Publishers are declared as zenoh's perf examples declare them (`--publisher perf`, the
 //! default): express (no batching), `CongestionControl::Block`, `Priority::RealTime`;
@@ -76,7 +77,7 @@ struct Cli {
     /// key expression prefix (<key>/ping, <key>/pong)
     #[arg(long, default_value = "pendulum-rt/pingpong")]
     key: String,
-    /// ping: write <out>.hgrm and <out>.json
+    /// ping: write <out>.percentiles-us.txt and <out>.json
     #[arg(long, value_name = "PATH")]
     out: Option<PathBuf>,
     /// ping: give up waiting for pong's first echo after this many seconds
@@ -253,7 +254,7 @@ fn ping(
         hist.mean() / 1e3,
     );
     if let Some(out) = &cli.out {
-        write_hgrm(&hist, &out.with_extension("hgrm"))?;
+        write_hgrm(&hist, &out.with_extension("percentiles-us.txt"))?;
         let json = format!(
             concat!(
                 "{{\n  \"tool\": \"zenoh-pingpong\",\n  \"zenoh\": \"1.10.2\",\n",
