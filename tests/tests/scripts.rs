@@ -306,12 +306,16 @@ fn run_sh_with_cyclictest_puts_the_plant_and_the_probe_beside_cyclictest_of_the_
     assert_eq!(rows[0]["count"], 120, "{f}");
     let cmd = f["floor"]["cyclictest_cmdlines"][0].as_str().unwrap();
     assert!(cmd.contains("-a 0") && cmd.contains("-i 10000"), "{cmd}");
-    // the plant's wake lateness: one per cycle it woke for (a stall of this VM makes it skip
-    // periods, counted in plant.json, never woken for)
-    let skipped = read_json(&out.join("plant.json"))["counters"]["skipped_periods"]
-        .as_u64()
-        .unwrap();
-    assert_eq!(rows[1]["count"], 60 - skipped, "{f}");
+    // the plant's wake lateness: one per wake-up (plant-proc's cycle.rs). A stall of this VM
+    // (an overrun: a wake-up a period or more late) is recorded, then its cycle and every one
+    // whose instant passed are skipped (counted in plant.json, never woken for) and the plant
+    // wakes again for the next: cycles - skipped + overruns (a CI rehearsal: 60 - 2 + 1 = 59)
+    let pc = &read_json(&out.join("plant.json"))["counters"];
+    let (skipped, overruns) = (
+        pc["skipped_periods"].as_u64().unwrap(),
+        pc["overruns"].as_u64().unwrap(),
+    );
+    assert_eq!(rows[1]["count"], 60 - skipped + overruns, "{pc}\n{f}");
     for k in ["plant_p50", "plant_p99", "probe_p50", "probe_p99"] {
         let v = f["floor"]["ratios"][k].as_f64().unwrap_or(0.0);
         assert!(v > 0.0, "{k}: {f}");
