@@ -94,6 +94,10 @@ fn malformed(record: String, why: impl std::fmt::Display) -> Damage {
     (record, Problem::Malformed(why.to_string()))
 }
 
+/// The largest uncompressed chunk the checker accepts (1 GiB; the recorder writes chunks of
+/// `Options::chunk_bytes`, 256 KiB by default).
+pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
 /// Checks chunk `n` (from 1), whose record starts at byte `at`.
 fn check_chunk(n: u64, at: usize, body: &[u8], checked: &mut Checked) -> Result<(), Damage> {
     let name = || format!("chunk {n} at byte {at}");
@@ -112,25 +116,45 @@ fn check_chunk(n: u64, at: usize, body: &[u8], checked: &mut Checked) -> Result<
         if computed != saved {
             return Err((name(), Problem::Crc { saved, computed }));
         }
-    } else {
-        // compressed: mcap decompresses and checks the CRC of the result
-        let reader =
-            mcap::read::ChunkReader::new(header, &data).map_err(|e| malformed(name(), e))?;
-        for r in reader {
-            match r {
-                Ok(_) => {}
-                Err(mcap::McapError::BadChunkCrc { saved, calculated }) => {
-                    return Err((
-                        name(),
-                        Problem::Crc {
-                            saved,
-                            computed: calculated,
-                        },
-                    ));
-                }
-                Err(e) => return Err(malformed(name(), e)),
-            }
+    } else if header.compression == "zstd" {
+        // decompressed here, into at most the size the chunk's header says (itself bounded),
+        // and its CRC checked before any record in it is parsed: a damaged stream can
+        // decompress to garbage whose record lengths would ask for any allocation
+        let size = usize::try_from(header.uncompressed_size)
+            .ok()
+            .filter(|&s| s as u64 <= MAX_CHUNK_BYTES)
+            .ok_or_else(|| {
+                malformed(
+                    name(),
+                    format!(
+                        "its header says {} bytes uncompressed, more than the {MAX_CHUNK_BYTES} a chunk may hold",
+                        header.uncompressed_size
+                    ),
+                )
+            })?;
+        let plain = zstd::bulk::decompress(&data, size)
+            .map_err(|e| malformed(name(), format!("zstd: {e}")))?;
+        if plain.len() != size {
+            return Err(malformed(
+                name(),
+                format!(
+                    "{} bytes once decompressed, its header says {size}",
+                    plain.len()
+                ),
+            ));
         }
+        let computed = crc32fast::hash(&plain);
+        if computed != saved {
+            return Err((name(), Problem::Crc { saved, computed }));
+        }
+    } else {
+        return Err(malformed(
+            name(),
+            format!(
+                "compression {:?} (this reader knows zstd)",
+                header.compression
+            ),
+        ));
     }
     checked.chunks += 1;
     Ok(())
@@ -398,6 +422,39 @@ mod tests {
         std::fs::write(&path, &bytes).unwrap();
         let d = damaged(&path);
         assert_eq!(d.record, format!("chunk 2 at byte {at}"), "{d}");
+    }
+
+    /// Every byte of a compressed chunk flipped in turn (a CI rehearsal's recording once
+    /// decompressed, damaged, to garbage whose record lengths asked mcap's chunk reader for a
+    /// 3.8e18-byte allocation and aborted the replay): each one is refused, none aborts, and
+    /// nearly all are refused as the chunk.
+    #[test]
+    fn no_flipped_byte_of_a_compressed_chunk_aborts_or_passes() {
+        let (path, _scratch) = recording_with("zevery", true);
+        let good = std::fs::read(&path).unwrap();
+        let (_, at, end) = *records(&good)
+            .iter()
+            .filter(|r| r.0 == op::CHUNK)
+            .nth(1)
+            .expect("a second chunk");
+        // the chunk's CRC covers its records once decompressed, the data section's CRC every
+        // byte: each flip is refused by one of the two (a flip in the chunk's header fields, or
+        // one zstd decodes to the same output, by the data section's)
+        let chunk = format!("chunk 2 at byte {at}");
+        let (mut flips, mut by_chunk) = (0, 0);
+        for i in at + RECORD_HEAD..end {
+            let mut bytes = good.clone();
+            bytes[i] ^= 0x10;
+            std::fs::write(&path, &bytes).unwrap();
+            let d = damaged(&path);
+            flips += 1;
+            by_chunk += usize::from(d.record == chunk);
+        }
+        assert!(flips > 100, "{flips} flips");
+        assert!(
+            by_chunk * 10 > flips * 9,
+            "{by_chunk} of {flips} flips refused as the chunk"
+        );
     }
 
     #[test]
