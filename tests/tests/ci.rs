@@ -127,8 +127,7 @@ fn the_real_time_binaries_hold_neither_mcap_nor_clap_complete_nor_a_websocket_st
 #[test]
 fn the_engine_tables_are_the_ones_the_committed_runs_give() {
     // the script is python3 under a bash wrapper: installed as strace is (.ci/run too)
-    integration_tests::ensure_installed("python3", "python3")
-        .unwrap_or_else(|e| panic!("{e}"));
+    integration_tests::ensure_installed("python3", "python3").unwrap_or_else(|e| panic!("{e}"));
     let root = workspace_root();
     let o = std::process::Command::new(root.join("scripts/engine_table.sh"))
         .arg("--check")
