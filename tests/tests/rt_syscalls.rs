@@ -264,10 +264,17 @@ fn run(law: &str, wake: &str, record: bool) {
             w.calls
         );
         if process == "plant" {
-            // the window covers the whole loop: one absolute sleep per cycle at least
+            // the window covers the whole loop: one absolute sleep per wake-up at least; a
+            // stall of this VM (an overrun) skips its cycle and the ones whose instant passed
+            // (never slept for): cycles - skipped + overruns (plant-proc's cycle.rs)
+            let pc = &read_json(&out.join("plant.json"))["counters"];
+            let (skipped, overruns) = (
+                pc["skipped_periods"].as_u64().unwrap_or(0),
+                pc["overruns"].as_u64().unwrap_or(0),
+            );
             let sleeps = w.calls.get("clock_nanosleep").copied().unwrap_or(0);
             assert!(
-                sleeps >= CYCLES,
+                sleeps >= CYCLES - skipped + overruns,
                 "{what}: {sleeps} clock_nanosleep calls for {CYCLES} cycles: {:?}",
                 w.calls
             );
