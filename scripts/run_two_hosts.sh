@@ -1,51 +1,64 @@
 #!/usr/bin/env bash
-# pendulum-rt: the plant and the controller on two simulated hosts, joined by iceoryx2's zenoh
-# tunnel (iox2-link-tunnel-zenoh 0.10), and the merged report (docs/TWO_HOSTS.md).
+# pendulum-rt: the plant and the controller on two simulated hosts, joined over zenoh by the
+# project's link (pendulum-link, link/) or by iceoryx2's zenoh tunnel (iox2-link-tunnel-zenoh
+# 0.10), and the merged report (docs/TWO_HOSTS.md).
 #
 #   sudo scripts/run_two_hosts.sh [--law L] [--cycles N] [--period-ms P] [--out DIR]
+#                                 [--bridge link|tunnel] [--link PATH] [--link-flags "ARGS"]
 #                                 [--netem "ARGS"] [--shaper auto|netem|relay]
 #                                 [--cut-at-s S [--cut-s D]] [--tunnel PATH] [--tunnel-poll MS]
 #                                 [--no-reactive] [--port N] [--tunnel-wrap "CMD"]
 #                                 [other flags passed through]
 #
-# Host A runs plant-proc and a tunnel, host B controller-proc and a tunnel. Each host is its
-# own mount namespace with a private /dev/shm and /tmp (no shared memory can leak between
-# them); both are inside one private network namespace created here, where the tunnels talk
-# zenoh over TCP on that namespace's loopback only (A listens on tcp/127.0.0.1:PORT, B
-# connects; multicast and gossip scouting off). --netem "ARGS" (e.g. "delay 5ms 1ms") runs
+# Host A runs plant-proc and its end of the bridge, host B controller-proc and the other end.
+# Each host is its own mount namespace with a private /dev/shm and /tmp (no shared memory can
+# leak between them); both are inside one private network namespace created here, where the
+# two ends talk zenoh over TCP on that namespace's loopback only (A listens on
+# tcp/127.0.0.1:PORT, B connects; multicast and gossip scouting off).
+# --bridge link (the default): pendulum-link --host plant on A and --host controller on B
+# (one zenoh message per sample, woken by the process's event; link/src/main.rs), built here
+# from link/ into <target>/tools/zenoh-tunnel-build unless --link PATH names a binary;
+# --link-flags "ARGS" go to both ends (e.g. "--lowlatency"; --congestion drop). Each end
+# writes link-plant.json / link-controller.json (its counts, CPU share, own time per sample).
+# --bridge tunnel: iceoryx2's tunnel on both hosts (--tunnel, --tunnel-poll, --no-reactive
+# apply to it only).
+# --netem "ARGS" (e.g. "delay 5ms 1ms") runs
 # `tc qdisc add dev lo root netem ARGS` in that namespace: on the loopback every packet
 # crosses it once, so both directions get it (a round trip gets it twice). A kernel without
 # sch_netem (CONFIG_NET_SCH_NETEM unset) refuses that; then --shaper auto (the default) puts
-# link-delay (tests/src/bin/link-delay.rs) between the tunnels instead, a TCP relay delaying
+# link-delay (tests/src/bin/link-delay.rs) between the two ends instead, a TCP relay delaying
 # each direction by D ± J (uniform, in order) for ARGS "delay D [J]" (units us, ms, s); other
 # netem ARGS (loss, rate, ...) then fail with one line. --shaper netem: tc only; --shaper
 # relay: the relay even where netem exists. link.txt says which one ran.
 # --cut-at-s S: S seconds after both hosts started, cut the link for --cut-s D seconds
 # (default 1) by taking the network namespace's loopback down (`ip link set lo down`: every
-# packet between the tunnels is dropped, as with netem loss 100 %; TCP retransmits once it is
-# up again). Choose S after the loop has started (the plant waits for its controller first).
+# packet between the two ends is dropped, as with netem loss 100 %; TCP retransmits once it
+# is up again). Choose S after the loop has started (the plant waits for its controller first).
 # Defaults: --law ppid --period-ms 100 --cycles 100 --out runs/<UTC time>-two-hosts-<pid>
 # (DIR must not be under /tmp or /dev/shm, which are private to each host), the tunnels
 # `--reactive --poll MS --listener <the service their process writes>` (--tunnel-poll,
 # default 10; --no-reactive: polling alone), the tunnel binary from --tunnel, else
-# $IOX2_LINK_TUNNEL_ZENOH, else iox2-link-tunnel-zenoh on PATH, else where .ci/run installs it
-# (<target>/tools/zenoh-tunnel/bin/).
-# --tunnel-wrap "CMD": each host's tunnel runs as `CMD <tunnel> <its flags>` (CMD split on
-# spaces; {host} in it becomes A or B, {cpu} becomes 0 on A and 1 on B), e.g.
-# --tunnel-wrap "chrt -f 70 taskset -c {cpu}" (SCHED_FIFO 70, A's tunnel on CPU 0, B's on 1), or
-# --tunnel-wrap "strace -f -tt -T -o DIR/strace-{host}.txt" (a timeline of its system calls).
-# CMD must exec the tunnel (chrt, taskset, nice do) for the CPU share in link.txt to be the
-# tunnel's; under strace it is strace's own. The wrap's children (the tunnel under strace or
-# perf trace) get SIGTERM with it at the end. link.txt names the wrap. Default: none.
+# $IOX2_LINK_TUNNEL_ZENOH, else iox2-link-tunnel-zenoh on PATH, else where it is installed by
+# `cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0 --root
+# <target>/tools/zenoh-tunnel` (<target>/tools/zenoh-tunnel/bin/).
+# --tunnel-wrap "CMD": each host's bridge end (link or tunnel) runs as `CMD <binary> <its
+# flags>` (CMD split on spaces; {host} in it becomes A or B, {cpu} becomes 0 on A and 1 on B),
+# e.g. --tunnel-wrap "chrt -f 70 taskset -c {cpu}" (SCHED_FIFO 70, A's end on CPU 0, B's on
+# 1), or --tunnel-wrap "strace -f -tt -T -o DIR/strace-{host}.txt" (a timeline of its system
+# calls). CMD must exec the binary (chrt, taskset, nice do) for the CPU share in link.txt to
+# be the bridge's; under strace it is strace's own. The wrap's children (the bridge under
+# strace or perf trace) get SIGTERM with it at the end. link.txt names the wrap. Default: none.
 # Flags that run.sh passes to one process or both are passed the same way (--model,
 # --scenario, --plant, --wake, --domain, --priority, --controller-loss-ms, ...). Nothing is
 # pinned: both hosts share this machine's CPUs. The plant's rehearsal is off (--rehearsal-us 0)
-# unless given: across the tunnel its echo never comes back before the real state (the tunnel
-# carries both in one batch and the controller answers the real one), so it only costs.
+# unless given: across the network its echo never comes back before the real state (with the
+# tunnel both travel in one batch; with the link the round trip is far longer than the
+# rehearsal's lead), so it only costs.
 # DIR gets what a local run writes (plant.json, controller.json, trace.csv, report.txt,
-# report.json, histograms) plus plant.log, controller.log, tunnel-A.log, tunnel-B.log, and
-# link.txt (the netem line, a ping of the link before the run, tc's qdisc counters after,
-# each tunnel's CPU share over its life).
+# report.json, histograms) plus plant.log, controller.log, link-A.log and link-B.log (or
+# tunnel-A.log, tunnel-B.log), link-plant.json and link-controller.json (the link's), and
+# link.txt (the netem line, a ping of the network before the run, tc's qdisc counters after,
+# each bridge end's CPU share over its life).
 # Everything is torn down on every exit path (both hosts' processes, the network namespace).
 # Needs root (ip netns, unshare --mount, mount, tc); without it: one line and exit status 2.
 set -euo pipefail
@@ -54,7 +67,7 @@ cd "$here"
 me=run_two_hosts.sh
 
 law=ppid cycles=100 period=100 out="" netem="" tunnel="" poll=10 reactive=1 port=7447
-shaper=auto cut_at="" cut_s=1 tunnel_wrap=""
+shaper=auto cut_at="" cut_s=1 tunnel_wrap="" bridge=link link="" link_flags=""
 domain="two-$$-$(od -An -N3 -tx1 /dev/urandom | tr -d ' \n')"
 plant_args=() ctrl_args=() rest=()
 # the other flags (and their values) go to plant-proc, controller-proc or both: the launcher
@@ -73,6 +86,9 @@ while [ $# -gt 0 ]; do
     --shaper) need "$@"; shaper=$2; shift 2 ;;
     --cut-at-s) need "$@"; cut_at=$2; shift 2 ;;
     --cut-s) need "$@"; cut_s=$2; shift 2 ;;
+    --bridge) need "$@"; bridge=$2; shift 2 ;;
+    --link) need "$@"; link=$2; shift 2 ;;
+    --link-flags) need "$@"; link_flags=$2; shift 2 ;;
     --tunnel) need "$@"; tunnel=$2; shift 2 ;;
     --tunnel-poll) need "$@"; poll=$2; shift 2 ;;
     --no-reactive) reactive=0; shift ;;
@@ -90,15 +106,21 @@ fi
 for t in ip unshare mount; do
   command -v "$t" >/dev/null 2>&1 || { echo "$me: error: $t is not installed (Debian: apt-get install iproute2 util-linux)" >&2; exit 2; }
 done
-[ -n "$tunnel" ] || tunnel=${IOX2_LINK_TUNNEL_ZENOH:-$(command -v iox2-link-tunnel-zenoh || true)}
-# where .ci/run installs it (cargo install --root <target>/tools/zenoh-tunnel)
-installed="${CARGO_TARGET_DIR:-$here/target}/tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh"
-[ -n "$tunnel" ] || [ ! -x "$installed" ] || tunnel=$installed
-if [ -z "$tunnel" ] || [ ! -x "$tunnel" ]; then
-  echo "$me: error: the tunnel binary iox2-link-tunnel-zenoh was not found (--tunnel PATH, or cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0)" >&2
-  exit 2
+case "$bridge" in link|tunnel) ;; *) echo "$me: error: --bridge $bridge: must be link or tunnel" >&2; exit 2 ;; esac
+if [ "$bridge" = tunnel ]; then
+  [ -n "$tunnel" ] || tunnel=${IOX2_LINK_TUNNEL_ZENOH:-$(command -v iox2-link-tunnel-zenoh || true)}
+  # where `cargo install --root <target>/tools/zenoh-tunnel` puts it
+  installed="${CARGO_TARGET_DIR:-$here/target}/tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh"
+  [ -n "$tunnel" ] || [ ! -x "$installed" ] || tunnel=$installed
+  if [ -z "$tunnel" ] || [ ! -x "$tunnel" ]; then
+    echo "$me: error: the tunnel binary iox2-link-tunnel-zenoh was not found (--tunnel PATH, or cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0)" >&2
+    exit 2
+  fi
+  tunnel=$(realpath "$tunnel")
+elif [ -n "$link" ]; then
+  [ -x "$link" ] || { echo "$me: error: --link $link: not an executable file" >&2; exit 2; }
+  link=$(realpath "$link")
 fi
-tunnel=$(realpath "$tunnel")
 [[ "$poll" =~ ^[0-9]+$ ]] && [ "$poll" -gt 0 ] || { echo "$me: error: --tunnel-poll $poll: must be a whole number of ms > 0" >&2; exit 2; }
 [[ "$port" =~ ^[0-9]+$ ]] && [ "$port" -gt 0 ] && [ "$port" -lt 65536 ] || { echo "$me: error: --port $port: not a TCP port" >&2; exit 2; }
 case "$shaper" in auto|netem|relay) ;; *) echo "$me: error: --shaper $shaper: must be auto, netem or relay" >&2; exit 2 ;; esac
@@ -124,6 +146,13 @@ fi
 
 echo "$me: building (release) ..." >&2
 cargo build --release -q -p plant-proc -p controller-proc -p launcher
+if [ "$bridge" = link ] && [ -z "$link" ]; then
+  # its own workspace (zenoh is not built by the main one); a cold build takes minutes
+  ldir="${CARGO_TARGET_DIR:-$here/target}/tools/zenoh-tunnel-build"
+  [ -x "$ldir/release/pendulum-link" ] || echo "$me: building pendulum-link (link/, $ldir; the first build compiles zenoh: minutes) ..." >&2
+  cargo build --release -q --manifest-path "$here/link/Cargo.toml" --target-dir "$ldir"
+  link=$(realpath "$ldir/release/pendulum-link")
+fi
 [ -z "$netem" ] || cargo build --release -q -p integration-tests --bin link-delay
 bin="${CARGO_TARGET_DIR:-$here/target}/release"
 bin=$(realpath "$bin")
@@ -159,6 +188,12 @@ case "$tunnel" in
     mkdir -p "$work/bin"
     cp "$tunnel" "$work/bin/iox2-link-tunnel-zenoh"
     tunnel="$work/bin/iox2-link-tunnel-zenoh" ;;
+esac
+case "$link" in
+  /tmp/*|/dev/shm/*)
+    mkdir -p "$work/bin"
+    cp "$link" "$work/bin/pendulum-link"
+    link="$work/bin/pendulum-link" ;;
 esac
 
 # each host's side is started by the launcher (`pendulum run --side`: it routes every flag to
@@ -237,14 +272,20 @@ if [ -n "$TUNNEL_WRAP" ]; then
   w=${TUNNEL_WRAP//\{host\}/$h}; w=${w//\{cpu\}/$cpu}
   read -r -a wrap <<<"$w"
 fi
-(cd "$WORK/$h" && exec ${wrap[@]+"${wrap[@]}"} "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
+if [ "$BRIDGE" = link ]; then
+  side=plant; [ "$h" = A ] || side=controller
+  # shellcheck disable=SC2086 # LINK_FLAGS are the link'"'"'s words
+  (cd "$WORK/$h" && exec ${wrap[@]+"${wrap[@]}"} "$LINK" --host $side --domain "$DOMAIN" --zenoh-config "$WORK/$h/zenoh.json5" --out "$OUT" $LINK_FLAGS) >"$OUT/link-$h.log" 2>&1 &
+else
+  (cd "$WORK/$h" && exec ${wrap[@]+"${wrap[@]}"} "$TUNNEL" --zenoh-config "$WORK/$h/zenoh.json5" $TUNNEL_FLAGS "${extra[@]}") >"$OUT/tunnel-$h.log" 2>&1 &
+fi
 tp=$!
 trap "kill -TERM $pp 2>/dev/null" INT TERM
 rc=0
 while :; do wait $pp && { rc=0; break; } || rc=$?; kill -0 $pp 2>/dev/null || break; done
 # CPU time of the tunnel (user + system, clock ticks) and its start (ticks since boot)
 if [ -r /proc/$tp/stat ]; then
-  echo "$(cut -d" " -f14,15,22 /proc/$tp/stat) $(getconf CLK_TCK) $(cut -d" " -f1 /proc/uptime)" >"$OUT/tunnel-$h.cpu"
+  echo "$(cut -d" " -f14,15,22 /proc/$tp/stat) $(getconf CLK_TCK) $(cut -d" " -f1 /proc/uptime)" >"$OUT/$BRIDGE-$h.cpu"
 fi
 # a --tunnel-wrap (strace, perf trace) may outlive its TERM while the tunnel runs: its children too
 for c in $(cat /proc/$tp/task/*/children 2>/dev/null); do kill -TERM $c 2>/dev/null; done
@@ -308,7 +349,11 @@ echo "{ mode: \"peer\", connect: { endpoints: [\"tcp/127.0.0.1:$b_port\"] }, $sc
     relay) echo "shaper: link-delay relay 127.0.0.1:$b_port -> 127.0.0.1:$port, delay ${relay_delay% *} ms ± ${relay_delay#* } ms uniform, each direction (the kernel has no netem, or --shaper relay)" ;;
     *) echo "shaper: none" ;;
   esac
-  echo "tunnel: $tunnel ${tunnel_flags[*]} (reactive=$reactive)"
+  if [ "$bridge" = link ]; then
+    echo "link: $link${link_flags:+ $link_flags} (pendulum-link; A --host plant, B --host controller)"
+  else
+    echo "tunnel: $tunnel ${tunnel_flags[*]} (reactive=$reactive)"
+  fi
   [ -z "$tunnel_wrap" ] || echo "tunnel wrap: $tunnel_wrap"
   echo "zenoh: A listens on tcp/127.0.0.1:$port, B connects to tcp/127.0.0.1:$b_port, on the loopback of network namespace $ns"
   [ -z "$cut_at" ] || echo "link cut: loopback down $cut_at s after the hosts started, up $cut_s s later"
@@ -317,6 +362,7 @@ if command -v ping >/dev/null 2>&1; then
   ip netns exec "$ns" ping -n -q -c 20 -i 0.05 127.0.0.1 2>&1 | tail -n 2 >>"$out/link.txt" || true
 fi
 
+export BRIDGE="$bridge" LINK="$link" LINK_FLAGS="$link_flags"
 export WORK="$work" OUT="$out" DOMAIN="$domain" TUNNEL="$tunnel" TUNNEL_FLAGS="${tunnel_flags[*]}" REACTIVE="$reactive" TUNNEL_WRAP="$tunnel_wrap"
 enter=(ip netns exec "$ns" unshare --mount --propagation private -- bash -c "$host_script" host)
 "${enter[@]}" A pendulum/state "$out/plant.log" "${plant_cmd[@]}" &
@@ -355,8 +401,8 @@ if [ "$used" = netem ]; then
 fi
 # each tunnel's CPU share over its life: (utime + stime) / (uptime − start time)
 for h in A B; do
-  [ -f "$out/tunnel-$h.cpu" ] || continue
-  awk -v h="$h" '{ cpu = ($1 + $2) / $4; life = $5 - $3 / $4; if (life > 0) printf "tunnel %s: %.2f s CPU in %.1f s, %.1f %% of one CPU\n", h, cpu, life, 100 * cpu / life }' "$out/tunnel-$h.cpu" >>"$out/link.txt"
+  [ -f "$out/$bridge-$h.cpu" ] || continue
+  awk -v h="$h" -v b="$bridge" '{ cpu = ($1 + $2) / $4; life = $5 - $3 / $4; if (life > 0) printf "%s %s: %.2f s CPU in %.1f s, %.1f %% of one CPU\n", b, h, cpu, life, 100 * cpu / life }' "$out/$bridge-$h.cpu" >>"$out/link.txt"
 done
 teardown
 
@@ -371,6 +417,6 @@ if [ "$interrupted" -eq 1 ]; then
   exit 130
 fi
 if [ "$rc" -ne 0 ] || [ "$crc" -ne 0 ]; then
-  echo "$me: plant exited $rc, controller exited $crc (see $out/plant.log, $out/controller.log, $out/tunnel-*.log)" >&2
+  echo "$me: plant exited $rc, controller exited $crc (see $out/plant.log, $out/controller.log, $out/$bridge-*.log)" >&2
   exit $(( rc != 0 ? rc : crc ))
 fi

@@ -7,6 +7,7 @@
 pub mod design;
 pub mod error;
 pub mod laws;
+pub mod linkwire;
 pub mod model;
 pub mod qp;
 pub mod sim;

@@ -1,14 +1,16 @@
 //! The plant and the controller on two simulated hosts (`scripts/run_two_hosts.sh`): each in
 //! its own mount namespace (private /dev/shm and /tmp: no shared memory between them), both in
-//! one private network namespace, joined by iceoryx2's zenoh tunnel over that namespace's
-//! loopback (docs/TWO_HOSTS.md).
+//! one private network namespace, joined over that namespace's loopback by the project's link
+//! (`pendulum-link`, link/: one process per host on iceoryx2 and zenoh) (docs/TWO_HOSTS.md).
+//! `PENDULUM_RT_TWO_HOSTS_BRIDGE=tunnel` runs the same tests across iceoryx2's zenoh tunnel
+//! instead (`iox2-link-tunnel-zenoh` 0.10.0: `$IOX2_LINK_TUNNEL_ZENOH`, else
+//! `<target>/tools/zenoh-tunnel/bin/`, else PATH; not installed by `.ci/run`).
 //!
-//! Needs root (network and mount namespaces) and the tunnel binary `iox2-link-tunnel-zenoh`
-//! (0.10.0): `$IOX2_LINK_TUNNEL_ZENOH`, else `<target>/tools/zenoh-tunnel/bin/` (where
-//! `.ci/run` installs it), else PATH. The tests that need them are `#[ignore]`d, so a plain
-//! `cargo test` lists them as ignored; with `--include-ignored` (the README's and CI's test
-//! command: `.ci/run` runs as root and installs the tunnel) a machine without them fails each
-//! with the reason, never passes it silently.
+//! Needs root (network and mount namespaces) and the link, which the script builds from link/
+//! into `<target>/tools/zenoh-tunnel-build` when it is not built yet (`.ci/run` builds it
+//! first). The tests that need them are `#[ignore]`d, so a plain `cargo test` lists them as
+//! ignored; with `--include-ignored` (the README's and CI's test command: `.ci/run` runs as
+//! root) a machine without them fails each with the reason, never passes it silently.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
@@ -18,11 +20,12 @@ use integration_tests::{
 };
 
 /// One two-host run at a time: two of them at once on two CPUs (four processes and four
-/// tunnels, unpinned) stall each other past the deadline.
+/// bridge ends, unpinned) stall each other past the deadline.
 static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// The tunnel binary, or why the two-host tests cannot run here.
-fn tunnel() -> Result<PathBuf, String> {
+/// The bridge the tests run across: the script's flags for it and the program name of one
+/// host's end, or why the two-host tests cannot run here.
+fn bridge() -> Result<Bridge, String> {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
         return Err("not root (network and mount namespaces need it)".into());
@@ -52,35 +55,59 @@ fn tunnel() -> Result<PathBuf, String> {
         }
         Err(e) => return Err(format!("unshare cannot run: {e}")),
     }
-    let candidates = [
-        std::env::var_os("IOX2_LINK_TUNNEL_ZENOH").map(PathBuf::from),
-        Some(target_dir().join("tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh")),
-        Command::new("sh")
-            .args(["-c", "command -v iox2-link-tunnel-zenoh"])
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
-    ];
-    candidates
-        .into_iter()
-        .flatten()
-        .find(|p| p.is_file())
-        .ok_or_else(|| {
-            "the tunnel binary iox2-link-tunnel-zenoh is not installed (.ci/run installs it: cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0 --root <target>/tools/zenoh-tunnel)".into()
-        })
+    match std::env::var("PENDULUM_RT_TWO_HOSTS_BRIDGE").as_deref() {
+        Err(_) | Ok("link") => Ok(Bridge {
+            flags: vec!["--bridge".into(), "link".into()],
+            program: "pendulum-link",
+        }),
+        Ok("tunnel") => {
+            let candidates = [
+                std::env::var_os("IOX2_LINK_TUNNEL_ZENOH").map(PathBuf::from),
+                Some(target_dir().join("tools/zenoh-tunnel/bin/iox2-link-tunnel-zenoh")),
+                Command::new("sh")
+                    .args(["-c", "command -v iox2-link-tunnel-zenoh"])
+                    .output()
+                    .ok()
+                    .filter(|o| o.status.success())
+                    .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim())),
+            ];
+            let t = candidates.into_iter().flatten().find(|p| p.is_file()).ok_or(
+                "PENDULUM_RT_TWO_HOSTS_BRIDGE=tunnel, but the tunnel binary iox2-link-tunnel-zenoh is not installed (cargo install iceoryx2-integrations-zenoh-link-tunnel-cli --version 0.10.0 --root <target>/tools/zenoh-tunnel)",
+            )?;
+            Ok(Bridge {
+                flags: vec![
+                    "--bridge".into(),
+                    "tunnel".into(),
+                    "--tunnel".into(),
+                    t.display().to_string(),
+                ],
+                program: "iox2-link-tunnel-zenoh",
+            })
+        }
+        Ok(other) => Err(format!(
+            "PENDULUM_RT_TWO_HOSTS_BRIDGE={other}: must be link or tunnel"
+        )),
+    }
 }
 
-/// The turn of one two-host test (they run one at a time) and the tunnel binary. A machine
-/// that cannot run them (not root, no namespaces, no tunnel) fails the test with the reason:
-/// the tests are `#[ignore]`d for that, and `--include-ignored` (the README's and CI's test
-/// command) means "this machine has what they need".
-fn ready() -> (std::sync::MutexGuard<'static, ()>, PathBuf) {
+/// What the tests run across ([`bridge`]).
+struct Bridge {
+    /// run_two_hosts.sh's flags for it.
+    flags: Vec<String>,
+    /// The program name of one host's end (its process on each host).
+    program: &'static str,
+}
+
+/// The turn of one two-host test (they run one at a time) and the bridge. A machine that
+/// cannot run them (not root, no namespaces) fails the test with the reason: the tests are
+/// `#[ignore]`d for that, and `--include-ignored` (the README's and CI's test command) means
+/// "this machine has what they need".
+fn ready() -> (std::sync::MutexGuard<'static, ()>, Bridge) {
     let turn = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
-    match tunnel() {
-        Ok(t) => (turn, t),
+    match bridge() {
+        Ok(b) => (turn, b),
         Err(why) => panic!("two_hosts: cannot run here: {why}"),
     }
 }
@@ -103,12 +130,12 @@ fn out_dir(tag: &str) -> PathBuf {
     d
 }
 
-/// `scripts/run_two_hosts.sh --tunnel T --out DIR ARGS`, output piped (binaries built first).
-fn two_hosts_command(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Command {
+/// `scripts/run_two_hosts.sh <the bridge's flags> --out DIR ARGS`, output piped (binaries
+/// built first).
+fn two_hosts_command(bridge: &Bridge, out: &PathBuf, args: &[&str]) -> Command {
     let _ = binaries();
     let mut c = Command::new(workspace_root().join("scripts/run_two_hosts.sh"));
-    c.arg("--tunnel")
-        .arg(tunnel)
+    c.args(&bridge.flags)
         .arg("--out")
         .arg(out)
         .args(args)
@@ -117,8 +144,8 @@ fn two_hosts_command(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Command 
     c
 }
 
-fn two_hosts(tunnel: &PathBuf, out: &PathBuf, args: &[&str]) -> Output {
-    two_hosts_command(tunnel, out, args)
+fn two_hosts(bridge: &Bridge, out: &PathBuf, args: &[&str]) -> Output {
+    two_hosts_command(bridge, out, args)
         .output()
         .expect("running scripts/run_two_hosts.sh")
 }
@@ -159,11 +186,11 @@ fn text(o: &Output) -> String {
 }
 
 #[test]
-#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
+#[ignore = "needs root and network and mount namespaces (.ci/run runs as root and builds the link)"]
 fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
-    let (_one, tunnel) = ready();
+    let (_one, bridge) = ready();
     let args = ["--cycles", "100", "--period-ms", "100"];
-    // the local loop, same law and settings (no rehearsal, as across the tunnel)
+    // the local loop, same law and settings (no rehearsal, as across the hosts)
     let local = out_dir("local");
     let domain = format!("t{}-2h-local", std::process::id());
     let (p, c) = spawn_pair(
@@ -181,7 +208,7 @@ fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
     );
 
     let remote = out_dir("remote");
-    let o = two_hosts(&tunnel, &remote, &[&args[..], &["--law", "ppid"]].concat());
+    let o = two_hosts(&bridge, &remote, &[&args[..], &["--law", "ppid"]].concat());
     let all = text(&o);
     assert!(o.status.success(), "{all}");
     let r = read_json(&remote.join("report.json"));
@@ -234,7 +261,7 @@ fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
             "trace.csv row {k} differs between the local and the two-host run"
         );
     }
-    // the round trip, measured by the plant alone, includes both tunnel hops: well above the
+    // the round trip, measured by the plant alone, includes both network hops: well above the
     // local one (µs), far below the period
     let (rt_local, rt_remote) = (round_trip(&local, "p50"), round_trip(&remote, "p50"));
     assert!(
@@ -246,12 +273,12 @@ fn the_loop_across_two_hosts_loses_nothing_and_traces_as_the_local_loop() {
 }
 
 #[test]
-#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
+#[ignore = "needs root and network and mount namespaces (.ci/run runs as root and builds the link)"]
 fn a_plant_killed_on_its_host_ends_the_remote_controller_by_its_silence() {
-    let (_one, tunnel) = ready();
+    let (_one, bridge) = ready();
     let out = out_dir("kill");
     let child = two_hosts_command(
-        &tunnel,
+        &bridge,
         &out,
         &[
             "--cycles",
@@ -299,18 +326,18 @@ fn round_trip(dir: &std::path::Path, q: &str) -> u64 {
 }
 
 #[test]
-#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
+#[ignore = "needs root and network and mount namespaces (.ci/run runs as root and builds the link)"]
 fn a_delay_of_5_ms_each_way_shifts_the_round_trip_by_twice_that_and_misses_no_deadline() {
-    let (_one, tunnel) = ready();
+    let (_one, bridge) = ready();
     let args = ["--cycles", "100", "--period-ms", "100", "--law", "ppid"];
     let plain = out_dir("plain");
-    let o = two_hosts(&tunnel, &plain, &args);
+    let o = two_hosts(&bridge, &plain, &args);
     assert!(o.status.success(), "{}", text(&o));
     let delayed = out_dir("delay5");
     // tc netem where the kernel has it, else the link-delay relay (this VM's kernel has no
     // sch_netem); both delay each direction by 5 ms ± 1 ms
     let o = two_hosts(
-        &tunnel,
+        &bridge,
         &delayed,
         &[&args[..], &["--netem", "delay 5ms 1ms"]].concat(),
     );
@@ -329,7 +356,7 @@ fn a_delay_of_5_ms_each_way_shifts_the_round_trip_by_twice_that_and_misses_no_de
     }
     // no miss at the default deadline (half the period, 50 ms) unless this VM itself stalled
     // the path then: the plant's thread (its wake-up more than 20 ms late: the hypervisor, not
-    // the link), or the unpinned SCHED_OTHER side of the path (tunnels, relay, controller: a
+    // the link), or the unpinned SCHED_OTHER side of the path (bridge ends, relay, controller: a
     // state that took more than 25 ms to arrive, four times the most the relay adds, 6 ms;
     // seen once in a CI rehearsal: 59 ms, the plant's wake-up 2.5 ms late). At most 2.
     let misses = c["deadline_misses"].as_u64().unwrap();
@@ -377,15 +404,15 @@ fn a_delay_of_5_ms_each_way_shifts_the_round_trip_by_twice_that_and_misses_no_de
 }
 
 #[test]
-#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
+#[ignore = "needs root and network and mount namespaces (.ci/run runs as root and builds the link)"]
 fn a_one_second_link_cut_is_a_controller_loss_and_the_controller_returns_bumplessly() {
-    let (_one, tunnel) = ready();
+    let (_one, bridge) = ready();
     let out = out_dir("cut");
     // the loop starts about 1 s after the hosts (the plant waits for its controller first);
     // the cut at 5 s falls on the settled pendulum, around cycle 40
     let (loss_ms, period_ms, limit) = (300.0, 100.0, 100.0);
     let o = two_hosts(
-        &tunnel,
+        &bridge,
         &out,
         &[
             "--cycles",
@@ -506,14 +533,15 @@ fn the_tunnel_configuration_in_the_script_and_the_docs_matches_the_services_limi
     }
 }
 
-/// The pid of the tunnel whose working directory is `dir` (read from /proc).
-fn tunnel_in(dir: &std::path::Path) -> Option<i32> {
+/// The pid of the bridge end (`program`) whose working directory is `dir` (read from /proc).
+fn bridge_in(program: &str, dir: &std::path::Path) -> Option<i32> {
+    let name = format!("/{program}");
     std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
         let pid = e.file_name().to_str()?.parse::<i32>().ok()?;
         let raw = std::fs::read(e.path().join("cmdline")).ok()?;
         let prog = raw.split(|&b| b == 0).next()?;
         let cwd = std::fs::read_link(e.path().join("cwd")).ok()?;
-        (prog.ends_with(b"/iox2-link-tunnel-zenoh") && cwd == dir).then_some(pid)
+        (prog.ends_with(name.as_bytes()) && cwd == dir).then_some(pid)
     })
 }
 
@@ -535,21 +563,21 @@ fn on_host_of(
     c
 }
 
-/// The controller's tunnel SIGKILLed mid-run; on the controller's host something removes the
-/// dead tunnel's node before a new tunnel has bridged (here the recorder, whose node creation
-/// cleans up dead nodes as every iceoryx2 node creation does, the new tunnel's included); then
-/// a new tunnel, same command. The controller must not take the vanished bridge publisher for
+/// The controller's end of the bridge (its link, or its tunnel) SIGKILLed mid-run; on the
+/// controller's host something removes the dead end's node before a new one has bridged (here
+/// the recorder, whose node creation cleans up dead nodes as every iceoryx2 node creation
+/// does, the new end's included); then a new end, same command. The controller must not take the vanished bridge publisher for
 /// a plant that left: it stays, and the plant takes it back. Without that (before the fix the
 /// controller counted publishers on `pendulum/state`, which across hosts are the bridge's) the
 /// controller ended in the gap and the plant held its safe state to the end.
 #[test]
-#[ignore = "needs root, network and mount namespaces and iceoryx2's zenoh tunnel (.ci/run installs it)"]
-fn a_controller_outlives_its_tunnel_killed_and_restarted_and_the_plant_takes_it_back() {
-    let (_one, tunnel) = ready();
+#[ignore = "needs root and network and mount namespaces (.ci/run runs as root and builds the link)"]
+fn a_controller_outlives_its_bridge_killed_and_restarted_and_the_plant_takes_it_back() {
+    let (_one, bridge) = ready();
     if let Err(why) = integration_tests::ensure_installed("nsenter", "util-linux") {
         panic!("two_hosts: cannot run here: {why}");
     }
-    let out = out_dir("tunnel-restart");
+    let out = out_dir("bridge-restart");
     // the recorder runs inside host B, which mounts its own /tmp: a binary under /tmp (a
     // CARGO_TARGET_DIR there) is copied beside the results first (out_dir is not under /tmp)
     let mut recorder = integration_tests::observer_binary().to_path_buf();
@@ -561,7 +589,7 @@ fn a_controller_outlives_its_tunnel_killed_and_restarted_and_the_plant_takes_it_
     let domain = format!("t{}-2h-restart", std::process::id());
     let host_b = out.join("two-hosts/B");
     let child = two_hosts_command(
-        &tunnel,
+        &bridge,
         &out,
         &[
             "--cycles",
@@ -579,7 +607,7 @@ fn a_controller_outlives_its_tunnel_killed_and_restarted_and_the_plant_takes_it_
     let t0 = std::time::Instant::now();
     let (ctrl, old) = loop {
         let c = pids_of("controller-proc", &out);
-        if let (Some(&c), Some(t)) = (c.first(), tunnel_in(&host_b)) {
+        if let (Some(&c), Some(t)) = (c.first(), bridge_in(bridge.program, &host_b)) {
             break (c, t);
         }
         assert!(
@@ -589,21 +617,21 @@ fn a_controller_outlives_its_tunnel_killed_and_restarted_and_the_plant_takes_it_
         std::thread::sleep(std::time::Duration::from_millis(100));
     };
     // let the loop run past the reference step's settling (about 80 of the 200 cycles), then
-    // kill the controller's tunnel
+    // kill the controller's end of the bridge
     std::thread::sleep(std::time::Duration::from_secs(5));
-    // the old tunnel's own command: its program is the path the script gave host B (a copy
-    // when the tunnel lives under /tmp)
+    // the old end's own command: its program is the path the script gave host B (a copy
+    // when it lives under /tmp)
     let raw = std::fs::read(format!("/proc/{old}/cmdline")).unwrap();
     let mut argv = raw
         .split(|&b| b == 0)
         .filter(|a| !a.is_empty())
         .map(|a| String::from_utf8_lossy(a).into_owned());
-    let program = PathBuf::from(argv.next().expect("the tunnel's argv[0]"));
+    let program = PathBuf::from(argv.next().expect("the bridge end's argv[0]"));
     let args: Vec<String> = argv.collect();
     // SAFETY: kill(2) with a pid just read from /proc.
     assert_eq!(unsafe { libc::kill(old, libc::SIGKILL) }, 0);
     std::thread::sleep(std::time::Duration::from_millis(300));
-    // the dead tunnel's node removed on B, no bridge yet: one second of it
+    // the dead end's node removed on B, no bridge yet: one second of it
     let mcap = out.join("gap.mcap");
     let mut rec = on_host_of(
         ctrl,
@@ -631,8 +659,8 @@ fn a_controller_outlives_its_tunnel_killed_and_restarted_and_the_plant_takes_it_
     // SAFETY: kill(2) with the pid of a child we spawned and have not reaped.
     unsafe { libc::kill(rec.id() as libc::pid_t, libc::SIGTERM) };
     let _ = rec.wait();
-    // a new tunnel on B, the same command (the script's teardown ends it with the namespace)
-    let log = std::fs::File::create(out.join("tunnel-B2.log")).unwrap();
+    // a new end on B, the same command (the script's teardown ends it with the namespace)
+    let log = std::fs::File::create(out.join("bridge-B2.log")).unwrap();
     let mut new = on_host_of(ctrl, &host_b, &program, &args)
         .stdout(log.try_clone().unwrap())
         .stderr(log)

@@ -18,6 +18,7 @@
 //! All durations are CLOCK_MONOTONIC nanoseconds unless a key says otherwise (`_ms`, `_s`);
 //! see the crate docs for each metric.
 
+pub mod link;
 mod schema;
 pub mod text;
 pub mod upgrade;
@@ -32,6 +33,7 @@ use crate::facts::{LoopTime, ProcessFacts};
 use crate::facts::{MachineInfo, RtGranted};
 use crate::hist::{Hist, Summary};
 
+pub use link::{LinkHop, LinkReport};
 pub use schema::*;
 pub use text::{human_ns, text_report};
 
@@ -121,6 +123,7 @@ impl Report {
             metrics: p.info.metrics,
             qp: c.info.qp,
             interrupted: p.interrupted || c.interrupted,
+            links: Vec::new(),
             machine,
             processes: Processes {
                 plant,
@@ -256,12 +259,14 @@ pub fn merge_resolved(dir: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Merges `DIR/plant.json` and `DIR/controller.json` into `DIR/report.json` and
-/// `DIR/report.txt`; returns the text report.
+/// Merges `DIR/plant.json` and `DIR/controller.json` (and the network link's
+/// `link-plant.json` and `link-controller.json`, where they exist: [`LinkReport::load_all`])
+/// into `DIR/report.json` and `DIR/report.txt`; returns the text report.
 pub fn merge(dir: &Path, machine: &MachineInfo) -> Result<String> {
     let plant = PlantReport::load(&dir.join("plant.json"))?;
     let ctrl = ControllerReport::load(&dir.join("controller.json"))?;
-    let report = Report::merge(plant, ctrl, machine.clone());
+    let mut report = Report::merge(plant, ctrl, machine.clone());
+    report.links = LinkReport::load_all(dir)?;
     write_json(&dir.join("report.json"), &report)?;
     merge_resolved(dir)?;
     let text = text_report(&report);

@@ -520,6 +520,11 @@ pub struct Report {
     pub qp: QpReport,
     /// Whether either loop ended on SIGINT/SIGTERM.
     pub interrupted: bool,
+    /// The two ends of the network link between the plant's and the controller's host, when
+    /// they ran across `pendulum-link` (`link-plant.json`, `link-controller.json`); empty on
+    /// one host and across iceoryx2's tunnel.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<super::LinkReport>,
     /// The machine.
     pub machine: MachineInfo,
     /// The two process reports.

@@ -128,6 +128,9 @@ pub fn text_report(r: &Report) -> String {
             );
         }
     }
+    for l in &r.links {
+        let _ = writeln!(s, "{}", l.summary());
+    }
     let to = &r.timer_overhead.controller;
     let _ = writeln!(
         s,

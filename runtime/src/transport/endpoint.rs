@@ -39,8 +39,8 @@ pub(super) struct Link<Tx: Payload, Rx: Payload> {
     pub(super) node: Node<ipc::Service>,
 }
 
-/// What a wire type needs to travel over the ports.
-pub(super) trait Payload: Debug + Copy + ZeroCopySend + 'static {}
+/// What a wire type needs to travel over the ports ([`StateSample`] and [`TorqueSample`]).
+pub trait Payload: Debug + Copy + Send + ZeroCopySend + 'static {}
 impl Payload for StateSample {}
 impl Payload for TorqueSample {}
 
@@ -79,11 +79,11 @@ fn service_name(domain: &str, s: &str) -> Result<ServiceName, TransportError> {
     })
 }
 
-pub(super) fn open_pubsub<T: Payload>(
-    node: &Node<ipc::Service>,
+pub(super) fn open_pubsub<S: iceoryx2::service::Service, T: Payload>(
+    node: &Node<S>,
     name: &str,
     domain: &str,
-) -> Result<publish_subscribe::PortFactory<ipc::Service, T, ()>, TransportError> {
+) -> Result<publish_subscribe::PortFactory<S, T, ()>, TransportError> {
     node.service_builder(&service_name(domain, name)?)
         .publish_subscribe::<T>()
         .max_publishers(MAX_WRITERS)
@@ -96,11 +96,11 @@ pub(super) fn open_pubsub<T: Payload>(
         .map_err(|e| port_error(domain, "?", &format!("opening the service {name}"), &e))
 }
 
-fn open_event(
-    node: &Node<ipc::Service>,
+pub(super) fn open_event<S: iceoryx2::service::Service>(
+    node: &Node<S>,
     name: &str,
     domain: &str,
-) -> Result<event::PortFactory<ipc::Service>, TransportError> {
+) -> Result<event::PortFactory<S>, TransportError> {
     node.service_builder(&service_name(domain, name)?)
         .event()
         .max_notifiers(MAX_WRITERS)
@@ -120,10 +120,10 @@ fn open_event(
 /// The domain's configuration and a node named `node_name` in it, after the squatting check;
 /// then what dead (e.g. SIGKILLed) processes of the domain left behind is removed, before any
 /// service is opened, and counted.
-pub(super) fn named_node(
+pub(super) fn named_node<S: iceoryx2::service::Service>(
     domain: &str,
     node_name: &str,
-) -> Result<(Config, Node<ipc::Service>, CleanupReport), TransportError> {
+) -> Result<(Config, Node<S>, CleanupReport), TransportError> {
     let config = domain_config(domain)?;
     check_not_squatted(domain)?;
     let name = NodeName::new(node_name).map_err(|source| TransportError::NodeName {
@@ -144,13 +144,13 @@ pub(super) fn named_node(
 }
 
 /// Refuses (naming their pids) other live nodes of the domain called `node_name`.
-fn refuse_a_second(
-    node: &Node<ipc::Service>,
+pub(super) fn refuse_a_second<S: iceoryx2::service::Service>(
+    node: &Node<S>,
     domain: &str,
     node_name: &str,
 ) -> Result<(), TransportError> {
     let mut pids = Vec::new();
-    Node::<ipc::Service>::list(node.config(), |state| {
+    Node::<S>::list(node.config(), |state| {
         if let NodeState::Alive(view) = &state
             && view.id() != node.id()
             && view
@@ -158,7 +158,7 @@ fn refuse_a_second(
                 .as_ref()
                 .is_some_and(|d| d.name().as_str() == node_name)
         {
-            pids.push(view.id().pid::<ipc::Service>().map_or(-1, |p| p.value()));
+            pids.push(view.id().pid::<S>().map_or(-1, |p| p.value()));
         }
         CallbackProgression::Continue
     })
@@ -177,6 +177,53 @@ fn refuse_a_second(
     }
 }
 
+/// What [`ppoll_readable`] saw.
+pub(super) enum Polled {
+    /// The descriptor became readable.
+    Readable,
+    /// The deadline passed while waiting.
+    TimedOut,
+    /// The deadline had passed before the call: nothing was waited for.
+    Expired,
+    /// A signal ended the wait (EINTR).
+    Interrupted,
+}
+
+/// Waits until `fd` is readable or CLOCK_MONOTONIC reaches `deadline_ns`: one `ppoll` with an
+/// hrtimer-precise relative timeout and no signal-mask change. Allocation-free.
+#[inline]
+pub(super) fn ppoll_readable(fd: libc::c_int, deadline_ns: u64) -> std::io::Result<Polled> {
+    let now = crate::clock::now_ns();
+    if now >= deadline_ns {
+        return Ok(Polled::Expired);
+    }
+    let left = deadline_ns - now;
+    let ts = libc::timespec {
+        tv_sec: (left / 1_000_000_000) as libc::time_t,
+        tv_nsec: (left % 1_000_000_000) as libc::c_long,
+    };
+    let mut pfd = libc::pollfd {
+        fd,
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    // SAFETY: one valid, writable pollfd (count 1), a valid timespec, and a null signal mask
+    // (no mask change); the caller keeps the descriptor open for the call.
+    let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
+    if rc < 0 {
+        let e = std::io::Error::last_os_error();
+        if e.raw_os_error() == Some(libc::EINTR) {
+            return Ok(Polled::Interrupted);
+        }
+        return Err(e);
+    }
+    Ok(if rc == 0 {
+        Polled::TimedOut
+    } else {
+        Polled::Readable
+    })
+}
+
 impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
     pub(super) fn new(
         domain: &str,
@@ -184,7 +231,7 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
         tx: &'static str,
         rx: &'static str,
     ) -> Result<Self, TransportError> {
-        let (config, node, startup_cleanup) = named_node(domain, node_name)?;
+        let (config, node, startup_cleanup) = named_node::<ipc::Service>(domain, node_name)?;
 
         // One plant and one controller per domain: the services admit a second writer (a
         // bridge's port), so a second process of this name is refused here, by name. Checked
@@ -193,8 +240,8 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
 
         install_termination_handler()?;
 
-        let tx_pubsub = open_pubsub::<Tx>(&node, tx, domain)?;
-        let rx_pubsub = open_pubsub::<Rx>(&node, rx, domain)?;
+        let tx_pubsub = open_pubsub::<ipc::Service, Tx>(&node, tx, domain)?;
+        let rx_pubsub = open_pubsub::<ipc::Service, Rx>(&node, rx, domain)?;
         let tx_event = open_event(&node, tx, domain)?;
         let rx_event = open_event(&node, rx, domain)?;
 
@@ -325,36 +372,17 @@ impl<Tx: Payload, Rx: Payload> Endpoint<Tx, Rx> {
             if self.drain_events()? > 0 {
                 return Ok(true);
             }
-            let now = crate::clock::now_ns();
-            if now >= deadline {
-                return Ok(false);
-            }
-            let left = deadline - now;
-            let ts = libc::timespec {
-                tv_sec: (left / 1_000_000_000) as libc::time_t,
-                tv_nsec: (left % 1_000_000_000) as libc::c_long,
-            };
-            let mut pfd = libc::pollfd {
-                fd: self.listener_fd,
-                events: libc::POLLIN,
-                revents: 0,
-            };
-            // SAFETY: one valid, writable pollfd (count 1), a valid timespec, and a null
-            // signal mask (no mask change); the descriptor is open while `self` lives.
-            let rc = unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) };
-            if rc < 0 {
-                let e = std::io::Error::last_os_error();
-                if e.raw_os_error() == Some(libc::EINTR) {
-                    return Ok(false);
+            match ppoll_readable(self.listener_fd, deadline) {
+                Ok(Polled::Readable) => {}
+                Ok(Polled::TimedOut) => return Ok(self.drain_events()? > 0),
+                Ok(Polled::Expired | Polled::Interrupted) => return Ok(false),
+                Err(source) => {
+                    return Err(TransportError::Poll {
+                        domain: self.domain.clone(),
+                        service: self.rx,
+                        source,
+                    });
                 }
-                return Err(TransportError::Poll {
-                    domain: self.domain.clone(),
-                    service: self.rx,
-                    source: e,
-                });
-            }
-            if rc == 0 {
-                return Ok(self.drain_events()? > 0);
             }
         }
     }

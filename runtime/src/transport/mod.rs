@@ -72,8 +72,10 @@
 //! [`node`]: node creation and the node-counter segment;
 //! [`ports`] over `endpoint`: the ports of both processes;
 //! [`scan`]: the domain's files, its live nodes, clean-up;
-//! [`tap`]: a read-only observer of both streams (recorder, monitor).
+//! [`tap`]: a read-only observer of both streams (recorder, monitor);
+//! [`bridge`]: the local half of a link between two hosts (`pendulum-link`).
 
+pub mod bridge;
 pub mod config;
 mod endpoint;
 pub mod error;
@@ -84,6 +86,7 @@ pub mod signals;
 pub mod tap;
 
 pub use config::{MAX_DOMAIN_LEN, domain_config, domain_prefix, validate_domain};
+pub use endpoint::Payload;
 pub use error::{PortError, TransportError};
 pub use node::create_node;
 pub use ports::{ControllerPorts, PlantPorts};

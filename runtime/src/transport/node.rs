@@ -306,12 +306,12 @@ impl CreationLock {
 /// ([`check_no_open_file`]). The node is built with `SignalHandlingMode::Disabled`: signal-hook owns SIGINT and
 /// SIGTERM ([`super::install_termination_handler`]), and iceoryx2's own handler
 /// (`HandleTerminationRequests`) would replace it. iceoryx2's failure goes through `failed`.
-pub(super) fn create_node_with(
+pub(super) fn create_node_with<S: iceoryx2::service::Service>(
     domain: &str,
     config: &Config,
     name: Option<&NodeName>,
     failed: impl FnOnce(NodeCreationFailure) -> TransportError,
-) -> Result<Node<ipc::Service>, TransportError> {
+) -> Result<Node<S>, TransportError> {
     let _lock = CreationLock::shared(domain)?;
     ensure_private_node_counter(domain, config)?;
     let mut builder = NodeBuilder::new().config(config);
@@ -320,7 +320,7 @@ pub(super) fn create_node_with(
     }
     let node = builder
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<S>()
         .map_err(failed)?;
     check_no_open_file(domain)?;
     Ok(node)

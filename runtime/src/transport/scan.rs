@@ -99,7 +99,7 @@ pub struct CleanupReport {
 }
 
 impl CleanupReport {
-    pub(super) fn of(node: &Node<ipc::Service>) -> Self {
+    pub(super) fn of<S: iceoryx2::service::Service>(node: &Node<S>) -> Self {
         let s = node.try_cleanup_dead_nodes();
         Self {
             cleaned: s.cleanups,
@@ -114,11 +114,12 @@ impl CleanupReport {
 /// empty unless a live process still uses the domain.
 pub fn cleanup_domain(domain: &str) -> Result<CleanupReport, TransportError> {
     let config = domain_config(domain)?;
-    let node = create_node_with(domain, &config, None, |source| TransportError::Node {
-        domain: domain.to_string(),
-        purpose: "clean-up",
-        source,
-    })?;
+    let node =
+        create_node_with::<ipc::Service>(domain, &config, None, |source| TransportError::Node {
+            domain: domain.to_string(),
+            purpose: "clean-up",
+            source,
+        })?;
     let report = CleanupReport::of(&node);
     drop(node);
     remove_domain_segment_if_unused(domain, &config);

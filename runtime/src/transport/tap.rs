@@ -67,9 +67,10 @@ impl Tap {
     /// (open-or-create with the loop's own settings, so the tap may start before the loop).
     /// Removes dead nodes of the domain first, as the processes do.
     pub fn new(domain: &str, node_name: &str) -> Result<Self, TransportError> {
-        let (config, node, startup_cleanup) = named_node(domain, node_name)?;
-        let state_pubsub = open_pubsub::<StateSample>(&node, STATE_SERVICE, domain)?;
-        let torque_pubsub = open_pubsub::<TorqueSample>(&node, TORQUE_SERVICE, domain)?;
+        let (config, node, startup_cleanup) = named_node::<ipc::Service>(domain, node_name)?;
+        let state_pubsub = open_pubsub::<ipc::Service, StateSample>(&node, STATE_SERVICE, domain)?;
+        let torque_pubsub =
+            open_pubsub::<ipc::Service, TorqueSample>(&node, TORQUE_SERVICE, domain)?;
         let failed = |service: &str| {
             let what = format!("the {node_name}'s subscriber on {service}");
             move |e: &dyn std::fmt::Debug| port_error(domain, node_name, &what, e)
