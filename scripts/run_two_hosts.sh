@@ -8,7 +8,7 @@
 #                                 [--netem "ARGS"] [--shaper auto|netem|relay]
 #                                 [--cut-at-s S [--cut-s D]] [--tunnel PATH] [--tunnel-poll MS]
 #                                 [--no-reactive] [--port N] [--tunnel-wrap "CMD"]
-#                                 [other flags passed through]
+#                                 [--watch "CMD"] [other flags passed through]
 #
 # Host A runs plant-proc and its end of the bridge, host B controller-proc and the other end.
 # Each host is its own mount namespace with a private /dev/shm and /tmp (no shared memory can
@@ -48,9 +48,17 @@
 # calls). CMD must exec the binary (chrt, taskset, nice do) for the CPU share in link.txt to
 # be the bridge's; under strace it is strace's own. The wrap's children (the bridge under
 # strace or perf trace) get SIGTERM with it at the end. link.txt names the wrap. Default: none.
+# --watch "CMD": a third host (its own mount namespace, private /dev/shm and /tmp, in the same
+# network namespace) runs CMD from the repository's directory once both hosts have started,
+# with {endpoint} in it replaced by A's zenoh endpoint (tcp/127.0.0.1:PORT) and {domain} by the
+# domain; its output goes to watch.log, it gets SIGTERM once the plant has ended, and its exit
+# status is the last line of watch.log. E.g. --watch "python3 scripts/watch_link.py --connect
+# {endpoint} --domain {domain} --quiet" (zenoh's Python binding watching the loop; --bridge
+# link only: the tunnel's payloads are not the documented ones).
 # Flags that run.sh passes to one process or both are passed the same way (--model,
 # --scenario, --plant, --wake, --domain, --priority, --controller-loss-ms, ...). Nothing is
-# pinned: both hosts share this machine's CPUs. The plant's rehearsal is off (--rehearsal-us 0)
+# pinned: both hosts share this machine's CPUs. The controller blocks on the state's event
+# (--wake event) unless --wake is given. The plant's rehearsal is off (--rehearsal-us 0)
 # unless given: across the network its echo never comes back before the real state (with the
 # tunnel both travel in one batch; with the link the round trip is far longer than the
 # rehearsal's lead), so it only costs.
@@ -67,7 +75,7 @@ cd "$here"
 me=run_two_hosts.sh
 
 law=ppid cycles=100 period=100 out="" netem="" tunnel="" poll=10 reactive=1 port=7447
-shaper=auto cut_at="" cut_s=1 tunnel_wrap="" bridge=link link="" link_flags=""
+shaper=auto cut_at="" cut_s=1 tunnel_wrap="" bridge=link link="" link_flags="" watch=""
 domain="two-$$-$(od -An -N3 -tx1 /dev/urandom | tr -d ' \n')"
 plant_args=() ctrl_args=() rest=()
 # the other flags (and their values) go to plant-proc, controller-proc or both: the launcher
@@ -94,6 +102,7 @@ while [ $# -gt 0 ]; do
     --no-reactive) reactive=0; shift ;;
     --port) need "$@"; port=$2; shift 2 ;;
     --tunnel-wrap) need "$@"; tunnel_wrap=$2; shift 2 ;;
+    --watch) need "$@"; watch=$2; shift 2 ;;
     --domain) need "$@"; domain=$2; shift 2 ;;
     *) rest+=("$1"); shift ;;
   esac
@@ -205,6 +214,11 @@ side_defaults=()
 # the controller takes a plant on another host as gone after --rejoin-timeout-s of silence
 # (it never sees the plant's process): 2 s here unless given
 [[ " ${ctrl_args[*]+"${ctrl_args[*]}"} " == *" --rejoin-timeout-s "* ]] || { side_defaults+=(--rejoin-timeout-s 2); ctrl_args+=(--rejoin-timeout-s 2); }
+# the controller blocks on the state's event (--wake event) unless given: across the network a
+# state arrives when the link delivers it, not at the plant's schedule, so hybrid's poll before
+# the due time only spins (under SCHED_FIFO on 2 CPUs it starved the links: round trip p50 1.6
+# ms against 0.6 ms blocking; docs/TWO_HOSTS.md, "The link against zenoh alone")
+[[ " ${ctrl_args[*]+"${ctrl_args[*]}"} " == *" --wake "* || " ${ctrl_args[*]+"${ctrl_args[*]}"} " == *" --wake="* ]] || { side_defaults+=(--wake event); ctrl_args+=(--wake event); }
 plant_cmd=("$bin/pendulum" run --side plant "${common[@]}" ${side_defaults[@]+"${side_defaults[@]}"} ${rest[@]+"${rest[@]}"})
 ctrl_cmd=("$bin/pendulum" run --side controller "${common[@]}" ${side_defaults[@]+"${side_defaults[@]}"} ${rest[@]+"${rest[@]}"})
 "${plant_cmd[@]}" --check || exit 2
@@ -371,6 +385,14 @@ pids+=("$a_pid")
 "${enter[@]}" B pendulum/torque "$out/controller.log" "${ctrl_cmd[@]}" &
 b_pid=$!
 pids+=("$b_pid")
+if [ -n "$watch" ]; then
+  w=${watch//\{endpoint\}/tcp/127.0.0.1:$port}; w=${w//\{domain\}/$domain}
+  echo "watch: $w (a third host)" >>"$out/link.txt"
+  ip netns exec "$ns" unshare --mount --propagation private -- bash -c '
+    mount -t tmpfs -o mode=1777 tmpfs /dev/shm; mount -t tmpfs -o mode=1777 tmpfs /tmp
+    cd "$1" && eval "$2"; echo "watch exit status $?"' watch "$here" "$w" >"$out/watch.log" 2>&1 &
+  watch_pid=$!
+fi
 if [ -n "$cut_at" ]; then
   (
     sleep "$cut_at"
@@ -396,6 +418,13 @@ kill -TERM "$b_pid" 2>/dev/null || true
 while :; do wait "$b_pid" && { crc=0; break; } || crc=$?; kill -0 "$b_pid" 2>/dev/null || break; done
 trap - INT TERM
 [ -z "${cut_pid:-}" ] || { kill "$cut_pid" 2>/dev/null || true; wait "$cut_pid" 2>/dev/null || true; }
+if [ -n "${watch_pid:-}" ]; then
+  # the watcher's own process (the child of the namespace's bash): TERM, then wait for its summary
+  # (ip netns exec and unshare exec: $watch_pid is the bash that runs CMD and then the echo)
+  for c in $(cat /proc/$watch_pid/task/*/children 2>/dev/null); do kill -TERM "$c" 2>/dev/null || true; done
+  for _ in $(seq 50); do kill -0 "$watch_pid" 2>/dev/null || break; sleep 0.1; done
+  kill -TERM "$watch_pid" 2>/dev/null || true; wait "$watch_pid" 2>/dev/null || true
+fi
 if [ "$used" = netem ]; then
   { echo "tc -s qdisc show dev lo:"; ip netns exec "$ns" tc -s qdisc show dev lo; } >>"$out/link.txt" 2>&1 || true
 fi

@@ -692,3 +692,134 @@ fn a_controller_outlives_its_bridge_killed_and_restarted_and_the_plant_takes_it_
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// The zenoh Python binding's version: the zenoh pendulum-link is built with (link/Cargo.toml).
+const PYTHON_ZENOH: &str = "eclipse-zenoh==1.10.2";
+
+/// `<target>/tools/python-zenoh`, with zenoh's Python binding in it (pip, once: by `.ci/run`,
+/// or here), or why it cannot be had.
+fn python_zenoh() -> Result<PathBuf, String> {
+    let dir = target_dir().join("tools/python-zenoh");
+    let importable = || {
+        Command::new("python3")
+            .args(["-c", "import zenoh"])
+            .env("PYTHONPATH", &dir)
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if importable() {
+        return Ok(dir);
+    }
+    // (Debian's own python3 marks its environment externally managed; --target does not touch
+    // it, so the second try says so)
+    let pip = |extra: &[&str]| {
+        Command::new("python3")
+            .args(["-m", "pip", "install", "-q"])
+            .args(extra)
+            .arg("--target")
+            .arg(&dir)
+            .arg(PYTHON_ZENOH)
+            .output()
+            .map_err(|e| format!("python3: {e} (apt-get install python3 python3-pip)"))
+    };
+    let mut o = pip(&[])?;
+    if !o.status.success() {
+        o = pip(&["--break-system-packages"])?;
+    }
+    if !o.status.success() || !importable() {
+        return Err(format!(
+            "pip install --target {} {PYTHON_ZENOH} failed: {}",
+            dir.display(),
+            String::from_utf8_lossy(&o.stderr).trim()
+        ));
+    }
+    Ok(dir)
+}
+
+/// A third host (its own mount namespace in the hosts' network) runs zenoh's Python binding
+/// (`scripts/watch_link.py`, connected to the plant host's link as a zenoh client) while the
+/// loop runs across the link: it decodes every state and torque from the documented payload,
+/// refuses none, and what it decoded is the loop's own trace, bit for bit (each state's θ and
+/// each torque's u against trace.csv's row of its cycle).
+#[test]
+#[ignore = "needs root and network and mount namespaces (.ci/run runs as root and builds the link) and zenoh's Python binding (.ci/run installs it)"]
+fn a_python_zenoh_subscriber_on_a_third_host_sees_the_loops_own_samples() {
+    let (_one, bridge) = ready();
+    if bridge.program != "pendulum-link" {
+        panic!(
+            "two_hosts: cannot run here: the watcher reads the link's documented payloads; PENDULUM_RT_TWO_HOSTS_BRIDGE names the tunnel"
+        );
+    }
+    let pythonpath =
+        python_zenoh().unwrap_or_else(|why| panic!("two_hosts: cannot run here: {why}"));
+    let out = out_dir("watch");
+    let csv = out.join("watch.csv");
+    let watch = format!(
+        "PYTHONPATH={} python3 scripts/watch_link.py --connect {{endpoint}} --domain {{domain}} --quiet --csv {}",
+        pythonpath.display(),
+        csv.display()
+    );
+    let o = two_hosts(
+        &bridge,
+        &out,
+        &[
+            "--cycles",
+            "60",
+            "--period-ms",
+            "50",
+            "--law",
+            "ppid",
+            "--watch",
+            &watch,
+        ],
+    );
+    let all = text(&o);
+    assert!(o.status.success(), "{all}");
+    let log = std::fs::read_to_string(out.join("watch.log")).unwrap_or_default();
+    assert!(log.contains("watch exit status 0"), "{log}\n{all}");
+    assert!(log.contains(" 0 refused"), "{log}");
+    let (head, trace) =
+        integration_tests::parse_csv(&std::fs::read_to_string(out.join("trace.csv")).unwrap());
+    let col = |n: &str| head.iter().position(|h| h == n).unwrap();
+    let (kc, theta, u) = (col("k"), col("theta"), col("u"));
+    let by_k: std::collections::HashMap<usize, &Vec<f64>> =
+        trace.iter().map(|r| (r[kc] as usize, r)).collect();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let (mut states, mut torques) = (0, 0);
+    for line in text.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let flags: u32 = f[6].parse().unwrap();
+        if flags & common::wire::FLAG_REHEARSAL != 0 {
+            continue; // the plant's hellos and their echo
+        }
+        let k: usize = f[1].parse().unwrap();
+        let row = by_k
+            .get(&k)
+            .unwrap_or_else(|| panic!("the watcher saw cycle {k}, trace.csv has no row of it"));
+        match f[0] {
+            "state" => {
+                assert_eq!(
+                    f[2].parse::<f64>().unwrap(),
+                    row[theta],
+                    "state {k}: θ\n{line}"
+                );
+                states += 1;
+            }
+            "torque" => {
+                assert_eq!(
+                    f[4].parse::<f64>().unwrap(),
+                    row[u],
+                    "torque {k}: u\n{line}"
+                );
+                torques += 1;
+            }
+            other => panic!("watch.csv: kind {other}"),
+        }
+    }
+    // it connected within the loop's first second: it saw most of the 60 cycles
+    assert!(
+        states >= 40 && torques >= 40,
+        "the watcher decoded {states} states and {torques} torques of 60 cycles\n{log}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -232,7 +232,7 @@ pub fn pairs_table(root: &Path, dir: &str) -> Result<String> {
 /// A tunnel's CPU share from its `tunnel-X.cpu` (`utime stime starttime HZ uptime`: the
 /// clock ticks of its user and system time and of its start, the ticks per second, and the
 /// machine's uptime in s when it was read, at the tunnel's end), in %.
-fn tunnel_cpu(path: &Path) -> Result<f64> {
+pub(super) fn tunnel_cpu(path: &Path) -> Result<f64> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let v: Vec<f64> = text

@@ -66,6 +66,13 @@
 //!   with `tunnel-A.cpu`): the loop's round trip p50 / p99 / max and min, the CPU share of
 //!   each host's tunnel over its lifetime, the tracking.
 //!
+//! - `link DIR`: the loop across `pendulum-link` beside zenoh alone: one row per
+//!   `scripts/zenoh_pingpong.sh` run of DIR (`ping.json`: round trip p50 / p99 / max), one row
+//!   per two-host run across the link (`report.json` with `links`: misses, lost, rejected,
+//!   round trip, its p50 over the p50 of the ping-pong run of the same round and zenoh
+//!   setting, each link end's CPU share, the plant's wake-probe maximum), the range of those
+//!   ratios and every missed cycle by name.
+//!
 //! - `sim PREFIX LAW…`: offline simulations (`controller-proc simulate … --json >
 //!   PREFIX-LAW.json`): per law its IAE, max |u|, 2 % settling time and final error.
 //!
@@ -90,11 +97,13 @@ use anyhow::{Context, Result, anyhow, bail};
 use crate::run::Run;
 
 mod comparisons;
+mod link;
 mod machine;
 mod runs;
 mod sim;
 
 pub use comparisons::{claim_table, compare_table, compute_table, roundtrip_table};
+pub use link::link_table;
 pub use machine::{floor_table, pairs_table, tunnels_table, wake_modes_table};
 pub use runs::{Column, RUN_COLUMNS, last_lines, pauses, runs_table};
 pub use sim::sim_table;
@@ -232,6 +241,12 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
             };
             tunnels_table(root, dir)
         }
+        Some("link") => {
+            let [_, dir] = args else {
+                bail!("`link` takes one directory, not {:?}", &args[1..]);
+            };
+            link_table(root, dir)
+        }
         Some("sim") => {
             let Some((prefix, laws)) = args[1..].split_first() else {
                 bail!("`sim` takes a file prefix and one or more laws");
@@ -246,7 +261,7 @@ pub fn generate(args: &[String], root: &Path) -> Result<String> {
         }
         Some(other) => bail!(
             "unknown figures generator {other:?} (known: runs, logs, claim, pauses, roundtrip, \
-             compare-table, compute, floor, wake-modes, pairs, tunnels, sim, include, quote)"
+             compare-table, compute, floor, wake-modes, pairs, tunnels, link, sim, include, quote)"
         ),
         None => bail!("a figures marker without a generator"),
     }

@@ -1,0 +1,246 @@
+//! `link DIR`: the loop across `pendulum-link` beside zenoh alone, from a directory of
+//! `scripts/zenoh_pingpong.sh` runs (`zenoh-<setting>-<round>/ping.json`) and
+//! `scripts/run_two_hosts.sh` runs (`loop-…-<round>/report.json` with the link's reports).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use serde_json::Value;
+
+use super::{about, human};
+use crate::run::Run;
+
+/// One zenoh ping-pong run: its directory name, round, setting and figures (µs).
+struct Ping {
+    name: String,
+    lowlatency: bool,
+    interval_ms: f64,
+    count: u64,
+    lost: u64,
+    p50_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    time: String,
+}
+
+fn ping(dir: &Path) -> Result<Ping> {
+    let path = dir.join("ping.json");
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let v: Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let num = |k: &str| {
+        v["round_trip_us"][k]
+            .as_f64()
+            .with_context(|| format!("{}: no round_trip_us.{k}", path.display()))
+    };
+    let time = std::fs::read_to_string(dir.join("run.txt"))
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find_map(|l| l.strip_prefix("time: ").map(str::to_string))
+        })
+        .unwrap_or_else(|| "not recorded".into());
+    let name = dir
+        .file_name()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    Ok(Ping {
+        name,
+        lowlatency: v["lowlatency"].as_bool().unwrap_or(false),
+        interval_ms: v["interval_ms"].as_f64().unwrap_or(0.0),
+        count: v["count"].as_u64().unwrap_or(0),
+        lost: v["lost"].as_u64().unwrap_or(0),
+        p50_us: num("p50")?,
+        p99_us: num("p99")?,
+        max_us: num("max")?,
+        time,
+    })
+}
+
+/// The cycles of a run's trace.csv whose torque missed its deadline, with the periods the
+/// plant skipped on that cycle (a stall it re-phased after).
+fn misses(dir: &Path) -> Result<Vec<(u64, u64)>> {
+    let t = runfiles::trace::Table::read(&dir.join("trace.csv"))?;
+    let (k, miss, skipped) = (t.col("k")?, t.col("miss")?, t.col("skipped")?);
+    Ok(t.rows
+        .iter()
+        .filter(|r| r[miss] != 0.0)
+        .map(|r| (r[k] as u64, r[skipped] as u64))
+        .collect())
+}
+
+/// The two tables and the verdict (module docs).
+pub fn link_table(root: &Path, dir: &str) -> Result<String> {
+    let path = root.join(dir);
+    let mut dirs: Vec<_> = std::fs::read_dir(&path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    dirs.sort();
+    let pings: Vec<Ping> = dirs
+        .iter()
+        .filter(|d| d.join("ping.json").is_file())
+        .map(|d| ping(d))
+        .collect::<Result<_>>()?;
+    // the loop's runs across either bridge: the link's (its reports) or the tunnel's (its CPU
+    // files)
+    let loops: Vec<&std::path::PathBuf> = dirs
+        .iter()
+        .filter(|d| {
+            d.join("report.json").is_file()
+                && (d.join("link-plant.json").is_file() || d.join("tunnel-A.cpu").is_file())
+        })
+        .collect();
+    if pings.is_empty() || loops.is_empty() {
+        bail!(
+            "{}: needs zenoh ping-pong runs (ping.json) and two-host runs across the link (report.json, link-plant.json)",
+            path.display()
+        );
+    }
+    let mut s = String::from(
+        "zenoh alone (`scripts/zenoh_pingpong.sh`: 64-byte pings from host B to host A and back, one per interval):\n\n\
+         | run | time (UTC) | interval | lowlatency | pings | lost | round trip p50 / p99 / max |\n|---|---|---|---|---|---|---|\n",
+    );
+    for p in &pings {
+        s.push_str(&format!(
+            "| `{}` | {} | {} ms | {} | {} | {} | {:.0} / {:.0} / {:.0} µs |\n",
+            p.name,
+            p.time,
+            p.interval_ms,
+            if p.lowlatency { "on" } else { "off" },
+            p.count,
+            p.lost,
+            p.p50_us,
+            p.p99_us,
+            p.max_us
+        ));
+    }
+    s.push_str(
+        "\nThe loop across the link (`scripts/run_two_hosts.sh`, `--bridge link`) or the tunnel (`--bridge tunnel`), each run beside the ping-pong run of its name (`loop-X` beside `zenoh-X`: the same interval as the period, the same zenoh transport, run just before it):\n\n\
+         | run | bridge | period | cycles | deadline misses | lost | rejected | round trip p50 / p99 / max | p50 ÷ zenoh p50 | bridge CPU, plant host; controller host | plant wake-probe lateness max | pendulum |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut runs = Vec::new();
+    let mut ratios = Vec::new();
+    let mut listed = Vec::new();
+    for d in loops {
+        let r = Run::load(d)?;
+        let rep = r.report();
+        let name = d
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        let lowlatency = rep.links.iter().any(|l| l.lowlatency);
+        // its partner: `zenoh-<the same words>` (loop-10ms-fifo-2 -> zenoh-10ms-fifo-2), which
+        // must have pinged at the loop's period with the same zenoh transport
+        let partner = format!(
+            "zenoh-{}",
+            name.split_once('-').map_or("", |(_, rest)| rest)
+        );
+        let tunnel = d.join("tunnel-A.cpu").is_file();
+        let zenoh = pings
+            .iter()
+            .find(|p| p.name == partner)
+            .with_context(|| format!("{name}: no ping-pong run {partner} beside it"))?;
+        let period_ms = r.period_ns() as f64 / 1e6;
+        if zenoh.lowlatency != lowlatency || (zenoh.interval_ms - period_ms).abs() > 1e-9 {
+            bail!(
+                "{name} (period {period_ms} ms, lowlatency {lowlatency}) is not the set-up of {partner} (interval {} ms, lowlatency {})",
+                zenoh.interval_ms,
+                zenoh.lowlatency
+            );
+        }
+        let rt = rep.histograms.round_trip_ns;
+        let ratio = rt.p50 as f64 / 1e3 / zenoh.p50_us;
+        let cpu = |host: &str| -> Result<String> {
+            if tunnel {
+                let file = if host == "plant" {
+                    "tunnel-A.cpu"
+                } else {
+                    "tunnel-B.cpu"
+                };
+                return Ok(format!(
+                    "{:.1} %",
+                    super::machine::tunnel_cpu(&d.join(file))?
+                ));
+            }
+            Ok(rep
+                .links
+                .iter()
+                .find(|l| l.host == host)
+                .map_or("—".to_string(), |l| format!("{:.1} %", l.cpu_percent)))
+        };
+        let fell = r.fell();
+        if !fell {
+            ratios.push(ratio);
+        }
+        let m = misses(d)?;
+        if !m.is_empty() {
+            listed.push((name.clone(), m));
+        }
+        s.push_str(&format!(
+            "| `{name}` | {} | {} | {} | {} | {} | {} | {} / {} / {} | {ratio:.2} (`{}`) | {}; {} | {} | {} |\n",
+            if tunnel { "tunnel" } else { "link" },
+            human(r.period_ns()),
+            rep.cycles,
+            rep.deadline_misses,
+            rep.lost_samples,
+            rep.rejected_samples,
+            human(rt.p50),
+            human(rt.p99),
+            human(rt.max),
+            zenoh.name,
+            cpu("plant")?,
+            cpu("controller")?,
+            rep.histograms
+                .probe_wake_lateness_ns
+                .map_or("not probed".to_string(), |p| human(p.max)),
+            if fell { "**fell**: no result" } else { "held" },
+        ));
+        runs.push(r);
+    }
+    let (lo, hi) = ratios.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+        (lo.min(x), hi.max(x))
+    });
+    s.push_str(&format!(
+        "\nRound trip p50 ÷ zenoh's p50 over the runs that held: {lo:.2}–{hi:.2} (goal: at most 2).\n"
+    ));
+    if listed.is_empty() {
+        s.push_str("No cycle of any run missed its deadline.\n");
+    } else {
+        for (name, m) in &listed {
+            let cycles: Vec<String> = m
+                .iter()
+                .map(|(k, skipped)| {
+                    if *skipped > 0 {
+                        format!("{k} (the plant skipped {skipped} periods: a stall)")
+                    } else {
+                        k.to_string()
+                    }
+                })
+                .collect();
+            s.push_str(&format!(
+                "`{name}` missed at cycle {}.\n",
+                cycles.join(", ")
+            ));
+        }
+    }
+    s.push('\n');
+    s.push_str(&about(
+        &format!(
+            "the {} ping-pong runs (`ping.json`, `run.txt`) and the {} two-host runs of `{dir}` \
+             (each run's `report.json`: `round_trip_ns` is the plant's own clock; link CPU = \
+             `links[].cpu_percent`, the link process's user + system time over its life; \
+             misses from `trace.csv`); a loop run `loop-X` is paired with the ping-pong run \
+             `zenoh-X` (checked: its interval is the loop's period, its zenoh transport the \
+             link's)",
+            pings.len(),
+            runs.len()
+        ),
+        &runs,
+    ));
+    Ok(s)
+}
