@@ -283,3 +283,70 @@ fn event_wait_timeout_is_precise() {
     drop(plant);
     assert_eq!(leftover_files(&domain), Vec::<PathBuf>::new());
 }
+
+/// The local half of a link between hosts (`runtime::transport::bridge`, what `pendulum-link`
+/// runs beside each process): on the plant's host it reads what the plant publishes, and what it
+/// writes reaches the plant and wakes it; the plant sees its peer's ports (the link's) and no
+/// controller node; a second link of the domain is refused by name; its thread-safe ports share
+/// the processes' shared memory. The same on the controller's host, the other way round.
+#[test]
+fn a_links_local_half_carries_both_streams_and_is_not_taken_for_the_peer() {
+    use runtime::transport::bridge;
+    let a = unique_domain("linkA");
+    let plant = PlantPorts::new(&a).unwrap();
+    let (inlet, outlet, node) = bridge::plant_host(&a).unwrap();
+    assert!(
+        plant
+            .wait_for_peer(Duration::from_secs(5), &|| false)
+            .unwrap(),
+        "the plant sees the link's ports as its peer's"
+    );
+    let names: Vec<String> = runtime::transport::live_nodes(&a)
+        .unwrap()
+        .into_iter()
+        .map(|(n, _)| n)
+        .collect();
+    assert!(names.contains(&"link".to_string()), "{names:?}");
+    assert!(!names.contains(&"controller".to_string()), "{names:?}");
+    // plant -> link: the listener wakes and the samples come in order
+    assert!(!inlet.wait(Duration::from_millis(20)).unwrap());
+    plant.publish_state(&state(1)).unwrap();
+    plant.publish_state(&state(2)).unwrap();
+    assert!(inlet.wait(Duration::from_secs(1)).unwrap());
+    assert_eq!(inlet.try_recv().unwrap().map(|s| s.seq), Some(1));
+    assert_eq!(inlet.try_recv().unwrap().map(|s| s.seq), Some(2));
+    assert!(inlet.try_recv().unwrap().is_none());
+    // link -> plant, written from another thread (as zenoh's receive thread does)
+    let outlet = std::sync::Arc::new(std::sync::Mutex::new(outlet));
+    let o = std::sync::Arc::clone(&outlet);
+    std::thread::spawn(move || o.lock().unwrap().publish(&torque(1, 5)).unwrap())
+        .join()
+        .unwrap();
+    assert!(plant.wait_torque_event(Duration::from_secs(1)).unwrap());
+    let t = plant.try_recv_torque().unwrap().expect("the link's torque");
+    assert_eq!((t.seq, t.state_recv_ns), (1, 5));
+    // one link per domain and host
+    let e = bridge::plant_host(&a).unwrap_err().to_string();
+    assert!(e.starts_with("another link already runs in domain"), "{e}");
+    drop((inlet, outlet));
+    drop(node);
+    drop(plant);
+    assert_eq!(leftover_files(&a), Vec::<PathBuf>::new());
+
+    // the controller's host: torques out, states in
+    let b = unique_domain("linkB");
+    let ctrl = ControllerPorts::new(&b).unwrap();
+    let (inlet, outlet, node) = bridge::controller_host(&b).unwrap();
+    assert!(
+        ctrl.wait_for_peer(Duration::from_secs(5), &|| false)
+            .unwrap()
+    );
+    outlet.publish(&state(9)).unwrap();
+    assert!(ctrl.wait_state_event(Duration::from_secs(1)).unwrap());
+    assert_eq!(ctrl.try_recv_state().unwrap().map(|s| s.seq), Some(9));
+    ctrl.publish_torque(&torque(9, 0)).unwrap();
+    assert!(inlet.wait(Duration::from_secs(1)).unwrap());
+    assert_eq!(inlet.try_recv().unwrap().map(|t| t.seq), Some(9));
+    drop((inlet, outlet, node, ctrl));
+    assert_eq!(leftover_files(&b), Vec::<PathBuf>::new());
+}

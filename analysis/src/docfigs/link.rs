@@ -118,13 +118,16 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
         ));
     }
     s.push_str(
-        "\nThe loop across the link (`scripts/run_two_hosts.sh`, `--bridge link`) or the tunnel (`--bridge tunnel`), each run beside the ping-pong run of its name (`loop-X` beside `zenoh-X`: the same interval as the period, the same zenoh transport, run just before it):\n\n\
+        "\nThe loop across the link (`scripts/run_two_hosts.sh`, `--bridge link`) or the tunnel (`--bridge tunnel`), each run beside the ping-pong run of its name (`loop-X` or `tunnel-X` beside `zenoh-X`: the same interval as the period, the same zenoh transport, run just before it):\n\n\
          | run | bridge | period | cycles | deadline misses | lost | rejected | round trip p50 / p99 / max | p50 ÷ zenoh p50 | bridge CPU, plant host; controller host | plant wake-probe lateness max | pendulum |\n\
          |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut runs = Vec::new();
-    let mut ratios = Vec::new();
+    // (bridge, setting) -> the ratios of the runs that held, in the table's order
+    let mut ratios: Vec<((&'static str, String), Vec<f64>)> = Vec::new();
     let mut listed = Vec::new();
+    // (bridge, setting, period) -> (runs without a miss, runs)
+    let mut clean: Vec<((&'static str, String, u64), (usize, usize))> = Vec::new();
     for d in loops {
         let r = Run::load(d)?;
         let rep = r.report();
@@ -174,16 +177,35 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
                 .map_or("—".to_string(), |l| format!("{:.1} %", l.cpu_percent)))
         };
         let fell = r.fell();
+        let bridge = if tunnel { "tunnel" } else { "link" };
+        // the setting: the name's word before the round (loop-10ms-fifo-2 -> fifo)
+        let setting = name.rsplit('-').nth(1).unwrap_or_default().to_string();
         if !fell {
-            ratios.push(ratio);
+            match ratios
+                .iter_mut()
+                .find(|(k, _)| k.0 == bridge && k.1 == setting)
+            {
+                Some((_, v)) => v.push(ratio),
+                None => ratios.push(((bridge, setting.clone()), vec![ratio])),
+            }
         }
         let m = misses(d)?;
+        let key = (bridge, setting.clone(), r.period_ns());
+        let i = match clean.iter().position(|(k, _)| *k == key) {
+            Some(i) => i,
+            None => {
+                clean.push((key, (0, 0)));
+                clean.len() - 1
+            }
+        };
+        clean[i].1.0 += usize::from(m.is_empty());
+        clean[i].1.1 += 1;
         if !m.is_empty() {
-            listed.push((name.clone(), m));
+            listed.push((name.clone(), m, fell));
         }
         s.push_str(&format!(
             "| `{name}` | {} | {} | {} | {} | {} | {} | {} / {} / {} | {ratio:.2} (`{}`) | {}; {} | {} | {} |\n",
-            if tunnel { "tunnel" } else { "link" },
+            bridge,
             human(r.period_ns()),
             rep.cycles,
             rep.deadline_misses,
@@ -202,16 +224,42 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
         ));
         runs.push(r);
     }
-    let (lo, hi) = ratios.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
-        (lo.min(x), hi.max(x))
-    });
+    let ranges: Vec<String> = ratios
+        .iter()
+        .map(|((bridge, setting), v)| {
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(0.0, f64::max);
+            format!("{bridge} `{setting}` {lo:.2}–{hi:.2} ({} runs)", v.len())
+        })
+        .collect();
     s.push_str(&format!(
-        "\nRound trip p50 ÷ zenoh's p50 over the runs that held: {lo:.2}–{hi:.2} (goal: at most 2).\n"
+        "\nRound trip p50 ÷ zenoh's p50, over the runs that held (goal: at most 2): {}.\n",
+        ranges.join("; ")
+    ));
+    let shortest = clean.iter().map(|((_, _, p), _)| *p).min().unwrap_or(0);
+    let at_shortest: Vec<String> = clean
+        .iter()
+        .filter(|((_, _, p), _)| *p == shortest)
+        .map(|((bridge, setting, _), (ok, n))| format!("{bridge} `{setting}` {ok} of {n}"))
+        .collect();
+    s.push_str(&format!(
+        "Runs at {} without a missed deadline: {}.\n",
+        human(shortest),
+        at_shortest.join("; ")
     ));
     if listed.is_empty() {
         s.push_str("No cycle of any run missed its deadline.\n");
     } else {
-        for (name, m) in &listed {
+        for (name, m, fell) in &listed {
+            if *fell {
+                // its misses are no result either: counted, not listed
+                s.push_str(&format!(
+                    "`{name}` missed {} deadlines, from cycle {} on; its pendulum fell.\n",
+                    m.len(),
+                    m[0].0
+                ));
+                continue;
+            }
             let cycles: Vec<String> = m
                 .iter()
                 .map(|(k, skipped)| {
@@ -232,9 +280,10 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
     s.push_str(&about(
         &format!(
             "the {} ping-pong runs (`ping.json`, `run.txt`) and the {} two-host runs of `{dir}` \
-             (each run's `report.json`: `round_trip_ns` is the plant's own clock; link CPU = \
-             `links[].cpu_percent`, the link process's user + system time over its life; \
-             misses from `trace.csv`); a loop run `loop-X` is paired with the ping-pong run \
+             (each run's `report.json`: `round_trip_ns` is the plant's own clock; bridge CPU = \
+             `links[].cpu_percent` for the link, the process's user + system time over its \
+             life, and from `tunnel-A.cpu`/`tunnel-B.cpu` for the tunnel, the same measure; \
+             misses from `trace.csv`); a run `loop-X` or `tunnel-X` is paired with the ping-pong run \
              `zenoh-X` (checked: its interval is the loop's period, its zenoh transport the \
              link's)",
             pings.len(),
