@@ -6,9 +6,8 @@
 //! instead (`iox2-link-tunnel-zenoh` 0.10.0: `$IOX2_LINK_TUNNEL_ZENOH`, else
 //! `<target>/tools/zenoh-tunnel/bin/`, else PATH; not installed by `.ci/run`).
 //!
-//! Needs root (network and mount namespaces) and the link, which the script builds from link/
-//! into `<target>/tools/zenoh-tunnel-build` when it is not built yet (`.ci/run` builds it
-//! first). The tests that need them are `#[ignore]`d, so a plain `cargo test` lists them as
+//! Needs root (network and mount namespaces) and the link, built from link/ into
+//! `<target>/tools/zenoh-tunnel-build` (by `.ci/run` first, or here once when missing). The tests that need them are `#[ignore]`d, so a plain `cargo test` lists them as
 //! ignored; with `--include-ignored` (the README's and CI's test command: `.ci/run` runs as
 //! root) a machine without them fails each with the reason, never passes it silently.
 
@@ -57,7 +56,12 @@ fn bridge() -> Result<Bridge, String> {
     }
     match std::env::var("PENDULUM_RT_TWO_HOSTS_BRIDGE").as_deref() {
         Err(_) | Ok("link") => Ok(Bridge {
-            flags: vec!["--bridge".into(), "link".into()],
+            flags: vec![
+                "--bridge".into(),
+                "link".into(),
+                "--link".into(),
+                link_binary()?.display().to_string(),
+            ],
             program: "pendulum-link",
         }),
         Ok("tunnel") => {
@@ -88,6 +92,39 @@ fn bridge() -> Result<Bridge, String> {
             "PENDULUM_RT_TWO_HOSTS_BRIDGE={other}: must be link or tunnel"
         )),
     }
+}
+
+/// The link's binary, where `.ci/run` and `scripts/run_two_hosts.sh` build it
+/// (`<target>/tools/zenoh-tunnel-build/release/pendulum-link`), built here once if missing.
+/// The tests give it to the script (`--link`), so that the script does not run cargo for it
+/// from inside `cargo test`: cargo's environment there differs from a shell's and made cargo
+/// rebuild zenoh (minutes) on the first test's turn.
+fn link_binary() -> Result<PathBuf, String> {
+    static BUILT: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let dir = target_dir().join("tools/zenoh-tunnel-build");
+            let bin = dir.join("release/pendulum-link");
+            if bin.is_file() {
+                return Ok(bin);
+            }
+            eprintln!("two_hosts: building pendulum-link (link/, {}): minutes the first time", dir.display());
+            let o = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+                .args(["build", "--release", "-q", "--manifest-path"])
+                .arg(workspace_root().join("link/Cargo.toml"))
+                .arg("--target-dir")
+                .arg(&dir)
+                .output()
+                .map_err(|e| format!("cargo: {e}"))?;
+            if !o.status.success() || !bin.is_file() {
+                return Err(format!(
+                    "building pendulum-link failed: {}",
+                    String::from_utf8_lossy(&o.stderr).trim()
+                ));
+            }
+            Ok(bin)
+        })
+        .clone()
 }
 
 /// What the tests run across ([`bridge`]).
@@ -174,6 +211,15 @@ fn pids_of(name: &str, out: &std::path::Path) -> Vec<i32> {
         }
     }
     pids
+}
+
+/// Stops a script that is not where a test needs it (SIGTERM: it tears both hosts down), so
+/// that it does not run on into the next test, and fails with `why` and what it printed.
+fn give_up(child: std::process::Child, why: &str) -> ! {
+    // SAFETY: kill(2) with the pid of a child we spawned and have not reaped.
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let o = child.wait_with_output().expect("waiting for the script");
+    panic!("{why} within 60 s\n{}", text(&o));
 }
 
 fn text(o: &Output) -> String {
@@ -294,7 +340,9 @@ fn a_plant_killed_on_its_host_ends_the_remote_controller_by_its_silence() {
     // wait until the plant runs, give the pair time to start its loop, then kill the plant
     let t0 = std::time::Instant::now();
     while pids_of("plant-proc", &out).is_empty() {
-        assert!(t0.elapsed().as_secs() < 60, "the plant never started");
+        if t0.elapsed().as_secs() >= 60 {
+            give_up(child, "the plant never started");
+        }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
     std::thread::sleep(std::time::Duration::from_secs(4));
@@ -610,10 +658,9 @@ fn a_controller_outlives_its_bridge_killed_and_restarted_and_the_plant_takes_it_
         if let (Some(&c), Some(t)) = (c.first(), bridge_in(bridge.program, &host_b)) {
             break (c, t);
         }
-        assert!(
-            t0.elapsed().as_secs() < 60,
-            "the controller's host never started"
-        );
+        if t0.elapsed().as_secs() >= 60 {
+            give_up(child, "the controller's host never started");
+        }
         std::thread::sleep(std::time::Duration::from_millis(100));
     };
     // let the loop run past the reference step's settling (about 80 of the 200 cycles), then
