@@ -192,18 +192,15 @@ case "$bin/" in
     cp "$bin/plant-proc" "$bin/controller-proc" "$bin/pendulum" "$work/bin/"
     bin="$work/bin" ;;
 esac
-case "$tunnel" in
-  /tmp/*|/dev/shm/*)
-    mkdir -p "$work/bin"
-    cp "$tunnel" "$work/bin/iox2-link-tunnel-zenoh"
-    tunnel="$work/bin/iox2-link-tunnel-zenoh" ;;
-esac
-case "$link" in
-  /tmp/*|/dev/shm/*)
-    mkdir -p "$work/bin"
-    cp "$link" "$work/bin/pendulum-link"
-    link="$work/bin/pendulum-link" ;;
-esac
+# the bridge's binary: itself, or its copy beside them when it lives under /tmp or /dev/shm
+out_of_tmp() {
+  case "$1" in
+    /tmp/*|/dev/shm/*) mkdir -p "$work/bin"; cp "$1" "$work/bin/"; echo "$work/bin/$(basename "$1")" ;;
+    *) echo "$1" ;;
+  esac
+}
+[ -z "$tunnel" ] || tunnel=$(out_of_tmp "$tunnel")
+[ -z "$link" ] || link=$(out_of_tmp "$link")
 
 # each host's side is started by the launcher (`pendulum run --side`: it routes every flag to
 # its process, holds it by pidfd and cleans the host's domain after), unpinned and without
