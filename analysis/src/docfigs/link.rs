@@ -10,6 +10,9 @@ use serde_json::Value;
 use super::{about, human};
 use crate::run::Run;
 
+/// A bridge (`link`, `tunnel`), a setting (`default`, `fifo`, ...) and a period (ns).
+type Setup = (&'static str, String, u64);
+
 /// One zenoh ping-pong run: its directory name, round, setting and figures (µs).
 struct Ping {
     name: String,
@@ -127,7 +130,7 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
     let mut ratios: Vec<((&'static str, String), Vec<f64>)> = Vec::new();
     let mut listed = Vec::new();
     // (bridge, setting, period) -> (runs without a miss, runs)
-    let mut clean: Vec<((&'static str, String, u64), (usize, usize))> = Vec::new();
+    let mut clean: Vec<(Setup, (usize, usize))> = Vec::new();
     for d in loops {
         let r = Run::load(d)?;
         let rep = r.report();
