@@ -108,7 +108,10 @@ fn link_binary() -> Result<PathBuf, String> {
             if bin.is_file() {
                 return Ok(bin);
             }
-            eprintln!("two_hosts: building pendulum-link (link/, {}): minutes the first time", dir.display());
+            eprintln!(
+                "two_hosts: building pendulum-link (link/, {}): minutes the first time",
+                dir.display()
+            );
             let o = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
                 .args(["build", "--release", "-q", "--manifest-path"])
                 .arg(workspace_root().join("link/Cargo.toml"))
