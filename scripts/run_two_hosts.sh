@@ -48,8 +48,8 @@
 # calls). CMD must exec the binary (chrt, taskset, nice do) for the CPU share in link.txt to
 # be the bridge's; under strace it is strace's own. The wrap's children (the bridge under
 # strace or perf trace) get SIGTERM with it at the end. link.txt names the wrap. Default: none.
-# --watch "CMD": a third host (its own mount namespace, private /dev/shm and /tmp, in the same
-# network namespace) runs CMD from the repository's directory once both hosts have started,
+# --watch "CMD": a third host (its own mount namespace and private /dev/shm, the machine's /tmp,
+# in the same network namespace) runs CMD from the repository's directory once both hosts have started,
 # with {endpoint} in it replaced by A's zenoh endpoint (tcp/127.0.0.1:PORT) and {domain} by the
 # domain; its output goes to watch.log, it gets SIGTERM once the plant has ended, and its exit
 # status is the last line of watch.log. E.g. --watch "python3 scripts/watch_link.py --connect
@@ -385,8 +385,10 @@ pids+=("$b_pid")
 if [ -n "$watch" ]; then
   w=${watch//\{endpoint\}/tcp/127.0.0.1:$port}; w=${w//\{domain\}/$domain}
   echo "watch: $w (a third host)" >>"$out/link.txt"
+  # its own /dev/shm (no shared memory with either host); the machine's /tmp stays visible, so
+  # that CMD may name files there (the repository or a target directory under /tmp)
   ip netns exec "$ns" unshare --mount --propagation private -- bash -c '
-    mount -t tmpfs -o mode=1777 tmpfs /dev/shm; mount -t tmpfs -o mode=1777 tmpfs /tmp
+    mount -t tmpfs -o mode=1777 tmpfs /dev/shm
     cd "$1" && eval "$2"; echo "watch exit status $?"' watch "$here" "$w" >"$out/watch.log" 2>&1 &
   watch_pid=$!
 fi
