@@ -17,7 +17,8 @@
 # tcp/127.0.0.1:PORT, B connects; multicast and gossip scouting off).
 # --bridge link (the default): pendulum-link --host plant on A and --host controller on B
 # (one zenoh message per sample, woken by the process's event; link/src/main.rs), built here
-# from link/ into <target>/tools/zenoh-tunnel-build unless --link PATH names a binary;
+# from link/ into <target>/tools/zenoh-tunnel-build (where .ci/run builds it; a no-op once
+# built) unless --link PATH names a binary;
 # --link-flags "ARGS" go to both ends (e.g. "--lowlatency"; --congestion drop). Each end
 # writes link-plant.json / link-controller.json (its counts, CPU share, own time per sample).
 # --bridge tunnel: iceoryx2's tunnel on both hosts (--tunnel, --tunnel-poll, --no-reactive
