@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use crate::probe::Probe;
+use crate::stalls::{StallLog, StallWatch, WatchSettings};
 use crate::{
     LossCause, OnLoss, PlantConfig, PlantLoop, Progress, SafeTorque, event_kind, trace_csv,
 };
@@ -91,6 +92,19 @@ pub struct Cli {
     /// Do not run the wake-up probe (the machine's floor, measured beside the plant).
     #[arg(long)]
     no_probe: bool,
+    /// Watch the machine for stalls (0: off): one thread per CPU of the plant's affinity set,
+    /// pinned there at SCHED_FIFO --stall-priority, waking every this many µs; each wake-up at
+    /// least --stall-threshold-us late is written with its time (ns after cycle 0) to
+    /// stalls.json, so that a missed deadline can be matched with a pause of the machine.
+    #[arg(long, default_value_t = 0.0)]
+    stall_watch_us: f64,
+    /// With --stall-watch-us: a wake-up at least this late is a stall, µs.
+    #[arg(long, default_value_t = 1000.0)]
+    stall_threshold_us: f64,
+    /// With --stall-watch-us: the watch threads' SCHED_FIFO priority (1..=99; above the loop's,
+    /// so that only the machine holds them back).
+    #[arg(long, default_value_t = 99)]
+    stall_priority: u8,
     /// Print progress to stderr every this many seconds (0: never).
     #[arg(long, default_value_t = 0.0)]
     progress_s: f64,
@@ -306,6 +320,9 @@ pub fn run(cli: Cli) -> Result<bool> {
         done: Arc::new(AtomicBool::new(false)),
         probe: None,
         probe_result: None,
+        watch: None,
+        watch_settings: None,
+        stall_log: None,
     })
 }
 
@@ -325,6 +342,10 @@ struct PlantRun {
     done: Arc<AtomicBool>,
     probe: Option<Probe>,
     probe_result: Option<(runtime::hist::Hist, runtime::RtGranted)>,
+    /// The stall watch's checked settings and CPUs (`--stall-watch-us`; `None`: off).
+    watch_settings: Option<(WatchSettings, Vec<usize>)>,
+    watch: Option<StallWatch>,
+    stall_log: Option<StallLog>,
 }
 
 impl PlantRun {
@@ -342,7 +363,15 @@ impl runtime::shell::Process for PlantRun {
 
     fn setup(&mut self) -> Result<runtime::shell::Setup> {
         let cfg = config(&self.cli)?;
-        let need = results_need(&cfg, !self.cli.no_probe);
+        self.watch_settings = stall_watch(&self.cli)?;
+        let mut need = results_need(&cfg, !self.cli.no_probe);
+        if let Some((_, cpus)) = &self.watch_settings {
+            need = need.file(
+                "stalls.json",
+                runtime::results::JSON_BYTES
+                    + (crate::stalls::MAX_STALLS_PER_CPU * 96 * cpus.len()) as u64,
+            );
+        }
         self.cfg = Some(cfg);
         Ok(runtime::shell::Setup {
             rt: self.cli.rt.clone(),
@@ -403,6 +432,9 @@ impl runtime::shell::Process for PlantRun {
                 cfg.capacity,
             )?);
         }
+        if let Some((settings, cpus)) = &self.watch_settings {
+            self.watch = Some(StallWatch::start(cpus, *settings, t0)?);
+        }
         if self.cli.progress_s > 0.0 {
             progress_thread(
                 Arc::clone(&self.progress),
@@ -421,6 +453,7 @@ impl runtime::shell::Process for PlantRun {
             let _ = p.join();
         }
         self.probe_result = self.probe.take().and_then(Probe::finish);
+        self.stall_log = self.watch.take().map(StallWatch::finish);
     }
 
     fn signalled(end: &bool) -> bool {
@@ -491,6 +524,9 @@ impl runtime::shell::Process for PlantRun {
         }
         write_histograms_into(results, &hists);
         results.write("trace.csv", trace_csv(&lp.trace).as_bytes());
+        if let Some(log) = &self.stall_log {
+            results.write_json("stalls.json", log);
+        }
     }
 
     fn summary(&self, lp: &PlantLoop, ended: &runtime::shell::Ended) {
@@ -520,6 +556,17 @@ impl runtime::shell::Process for PlantRun {
             },
             self.cli.out.display()
         );
+        if let Some(log) = &self.stall_log {
+            let max = log.cpus.iter().map(|c| c.late_max_ns).max().unwrap_or(0);
+            eprintln!(
+                "plant-proc: stall watch: {} stalls of at least {} µs on CPUs {:?} (every {} µs), the longest {:.3} ms; in stalls.json",
+                log.stalls.len() as u64 + log.cpus.iter().map(|c| c.dropped).sum::<u64>(),
+                log.threshold_ns / 1000,
+                log.cpus.iter().map(|c| c.cpu).collect::<Vec<_>>(),
+                log.interval_ns / 1000,
+                max as f64 / 1e6
+            );
+        }
     }
 
     fn loop_failed(&self, lp: &PlantLoop, e: anyhow::Error) -> anyhow::Error {
@@ -533,6 +580,37 @@ impl runtime::shell::Process for PlantRun {
     fn exit(&self, lp: &PlantLoop, _ended: &runtime::shell::Ended) -> Result<bool> {
         Ok(lp.controller_lost())
     }
+}
+
+/// The stall watch's settings and CPUs from `--stall-watch-us`, `--stall-threshold-us` and
+/// `--stall-priority` (`None` when off); the CPUs are this process's affinity set.
+fn stall_watch(cli: &Cli) -> Result<Option<(WatchSettings, Vec<usize>)>, UsageError> {
+    let us = bounded("stall-watch-us", cli.stall_watch_us, 0.0, 1e6, "µs")?;
+    let threshold = bounded("stall-threshold-us", cli.stall_threshold_us, 0.0, 1e6, "µs")?;
+    if !(1..=99).contains(&cli.stall_priority) {
+        return Err(UsageError(format!(
+            "--stall-priority {}: must be 1..=99",
+            cli.stall_priority
+        )));
+    }
+    if us == 0.0 {
+        return Ok(None);
+    }
+    if us < 100.0 {
+        return Err(UsageError(format!(
+            "--stall-watch-us {us}: must be 0 (off) or at least 100 µs"
+        )));
+    }
+    let cpus = runtime::rt::get_affinity()
+        .map_err(|e| UsageError(format!("--stall-watch-us {us}: {e}")))?;
+    Ok(Some((
+        WatchSettings {
+            interval_ns: (us * 1e3).round() as u64,
+            threshold_ns: (threshold * 1e3).round() as u64,
+            priority: cli.stall_priority,
+        },
+        cpus,
+    )))
 }
 
 /// Upper bounds of every file the plant writes (see [`runtime::results`]): its JSON report

@@ -57,6 +57,7 @@
 pub mod app;
 mod cycle;
 pub mod probe;
+pub mod stalls;
 mod torque;
 
 use std::sync::Arc;

@@ -305,7 +305,8 @@ fn set_affinity(cpu: usize) -> Result<(), RtError> {
     Ok(())
 }
 
-fn get_affinity() -> Result<Vec<usize>, RtError> {
+/// The calling thread's CPU affinity set (`sched_getaffinity`), in ascending order.
+pub fn get_affinity() -> Result<Vec<usize>, RtError> {
     // SAFETY: cpu_set_t is plain data.
     let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
     // SAFETY: `set` is a valid, writable cpu_set_t of the given size.

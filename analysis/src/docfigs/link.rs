@@ -74,6 +74,85 @@ fn misses(dir: &Path) -> Result<Vec<(u64, u64)>> {
         .collect())
 }
 
+/// One stall of the plant's stall watch (`stalls.json`, written with `--stall-watch-us`): CPU
+/// `cpu` ran nothing of the guest's from `at_ns` to `at_ns + late_ns` (ns after cycle 0).
+struct Stall {
+    cpu: u64,
+    at_ns: i64,
+    late_ns: i64,
+}
+
+/// The watch of a run: its threshold (ns) and its stalls; `None` when the run had no watch.
+fn stalls(dir: &Path) -> Result<Option<(u64, Vec<Stall>)>> {
+    let path = dir.join("stalls.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let v: Value =
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    let bad = || anyhow::anyhow!("{}: not a stall watch's log", path.display());
+    let threshold = v["threshold_ns"].as_u64().ok_or_else(bad)?;
+    let dropped: u64 = v["cpus"]
+        .as_array()
+        .ok_or_else(bad)?
+        .iter()
+        .map(|c| c["dropped"].as_u64().unwrap_or(0))
+        .sum();
+    if dropped > 0 {
+        bail!(
+            "{}: {dropped} stalls were not kept (more than the watch holds): the misses cannot be matched",
+            path.display()
+        );
+    }
+    let list = v["stalls"]
+        .as_array()
+        .ok_or_else(bad)?
+        .iter()
+        .map(|s| {
+            Some(Stall {
+                cpu: s["cpu"].as_u64()?,
+                at_ns: s["at_ns"].as_i64()?,
+                late_ns: s["late_ns"].as_i64()?,
+            })
+        })
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(bad)?;
+    Ok(Some((threshold, list)))
+}
+
+/// What the stall watch saw during missed cycle `k`: the stalls that overlap the cycle's
+/// torque window, from its scheduled wake-up `k·period` to `deadline` after it, each as "CPU c
+/// stalled L ms from +S ms" (S after the scheduled wake-up), or that none was seen.
+fn stalls_in_cycle(
+    k: u64,
+    period_ns: u64,
+    deadline_ns: u64,
+    threshold_ns: u64,
+    stalls: &[Stall],
+) -> String {
+    let from = (k * period_ns) as i64;
+    let to = from + deadline_ns as i64;
+    let seen: Vec<String> = stalls
+        .iter()
+        .filter(|s| s.at_ns < to && s.at_ns + s.late_ns > from)
+        .map(|s| {
+            format!(
+                "CPU {} stalled {:.2} ms from {:+.2} ms",
+                s.cpu,
+                s.late_ns as f64 / 1e6,
+                (s.at_ns - from) as f64 / 1e6
+            )
+        })
+        .collect();
+    if seen.is_empty() {
+        format!("no stall of {} seen", human(threshold_ns))
+    } else {
+        seen.join(", ")
+    }
+}
+
 /// The two tables and the verdict (module docs).
 pub fn link_table(root: &Path, dir: &str) -> Result<String> {
     let path = root.join(dir);
@@ -204,7 +283,17 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
         clean[i].1.0 += usize::from(m.is_empty());
         clean[i].1.1 += 1;
         if !m.is_empty() {
-            listed.push((name.clone(), m, fell));
+            let watch = stalls(d)?;
+            let deadline = rep.torque_deadline_ns;
+            let notes: Vec<Option<String>> = m
+                .iter()
+                .map(|(k, _)| {
+                    watch.as_ref().map(|(threshold, list)| {
+                        stalls_in_cycle(*k, r.period_ns(), deadline, *threshold, list)
+                    })
+                })
+                .collect();
+            listed.push((name.clone(), m, notes, fell));
         }
         s.push_str(&format!(
             "| `{name}` | {} | {} | {} | {} | {} | {} | {} / {} / {} | {ratio:.2} (`{}`) | {}; {} | {} | {} |\n",
@@ -253,7 +342,7 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
     if listed.is_empty() {
         s.push_str("No cycle of any run missed its deadline.\n");
     } else {
-        for (name, m, fell) in &listed {
+        for (name, m, notes, fell) in &listed {
             if *fell {
                 // its misses are no result either: counted, not listed
                 s.push_str(&format!(
@@ -265,11 +354,17 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
             }
             let cycles: Vec<String> = m
                 .iter()
-                .map(|(k, skipped)| {
+                .zip(notes)
+                .map(|((k, skipped), note)| {
+                    let mut why = Vec::new();
                     if *skipped > 0 {
-                        format!("{k} (the plant skipped {skipped} periods: a stall)")
-                    } else {
+                        why.push(format!("the plant skipped {skipped} periods: a stall"));
+                    }
+                    why.extend(note.iter().map(|n| format!("stall watch: {n}")));
+                    if why.is_empty() {
                         k.to_string()
+                    } else {
+                        format!("{k} ({})", why.join("; "))
                     }
                 })
                 .collect();
@@ -286,7 +381,8 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
              (each run's `report.json`: `round_trip_ns` is the plant's own clock; bridge CPU = \
              `links[].cpu_percent` for the link, the process's user + system time over its \
              life, and from `tunnel-A.cpu`/`tunnel-B.cpu` for the tunnel, the same measure; \
-             misses from `trace.csv`); a run `loop-X` or `tunnel-X` is paired with the ping-pong run \
+             misses from `trace.csv`, the stalls in their cycles from `stalls.json` where the run \
+             has one, `--stall-watch-us`); a run `loop-X` or `tunnel-X` is paired with the ping-pong run \
              `zenoh-X` (checked: its interval is the loop's period, its zenoh transport the \
              link's)",
             pings.len(),
