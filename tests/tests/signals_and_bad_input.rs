@@ -177,6 +177,31 @@ fn bad_input_is_refused_with_one_line_and_status_2_before_shared_memory() {
         &domain,
     );
     refused(pb, &["--out", o, "--theta0", "nan"], "theta0", &domain);
+    refused(
+        pb,
+        &["--out", o, "--stall-watch-us", "50"],
+        "--stall-watch-us 50",
+        &domain,
+    );
+    refused(
+        pb,
+        &[
+            "--out",
+            o,
+            "--stall-watch-us",
+            "1000",
+            "--stall-priority",
+            "0",
+        ],
+        "--stall-priority 0",
+        &domain,
+    );
+    refused(
+        pb,
+        &["--out", o, "--stall-threshold-us", "-1"],
+        "--stall-threshold-us -1",
+        &domain,
+    );
     // every float flag: finite, within its range, and a negative value is a value
     refused(pb, &["--out", o, "--theta0", "1e308"], "theta0 = ", &domain);
     refused(pb, &["--out", o, "--theta0", "inf"], "--theta0", &domain);

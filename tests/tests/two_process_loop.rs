@@ -208,3 +208,79 @@ fn cgpc_two_processes_100_cycles_at_100ms_equal_the_simulation() {
     // start away from the observer's estimate so that the QP's constraints bind
     run_law("cgpc", &["--theta0", "0.2"]);
 }
+
+/// `--stall-watch-us`: one watch thread per CPU of the plant's affinity set, on the loop's time
+/// base. With a threshold of 0 every wake-up is a stall, so the log holds every wake-up of
+/// every CPU: the count per CPU equals its `wakes`, the times start before cycle 0 (the watch
+/// starts with the start delay still to run) and reach the last cycle.
+#[test]
+fn the_stall_watch_logs_every_cpus_wake_ups_on_the_loops_time_base() {
+    let (domain, out) = scratch("stalls");
+    let cycles = 30u64;
+    let period_ns = 10_000_000i64;
+    let common = ["--cycles", "30", "--period-ms", "10"];
+    let plant = [
+        "--torque-deadline-ms",
+        "9",
+        "--stall-watch-us",
+        "1000",
+        "--stall-threshold-us",
+        "0",
+    ];
+    let (p, c) = spawn_pair(&domain, &out, &common, &plant, &["--law", "ppid"]);
+    let (po, co) = wait_pair(p, c);
+    let logs = logs(&po, &co);
+    assert!(po.status.success() && co.status.success(), "{logs}");
+    assert!(
+        String::from_utf8_lossy(&po.stderr).contains("stall watch: "),
+        "the plant does not summarise its watch\n{logs}"
+    );
+    let log = read_json(&out.join("stalls.json"));
+    assert_eq!(log["interval_ns"], 1_000_000);
+    assert_eq!(log["threshold_ns"], 0);
+    let cpus: Vec<u64> = log["cpus"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["cpu"].as_u64().unwrap())
+        .collect();
+    let mine: Vec<u64> = runtime::rt::get_affinity()
+        .unwrap()
+        .into_iter()
+        .map(|c| c as u64)
+        .collect();
+    assert_eq!(
+        cpus, mine,
+        "one watch thread per CPU of the plant's affinity set"
+    );
+    let stalls = log["stalls"].as_array().unwrap();
+    for c in log["cpus"].as_array().unwrap() {
+        let cpu = c["cpu"].as_u64().unwrap();
+        let wakes = c["wakes"].as_u64().unwrap();
+        // the loop runs 30 × 10 ms after a 100 ms start delay: 400 wake-ups at 1 ms, fewer when
+        // the machine paused the thread (a pause covers the wake-ups it swallowed)
+        assert!(wakes >= 100, "CPU {cpu}: {wakes} wake-ups\n{logs}");
+        assert_eq!(c["dropped"], 0);
+        let n = stalls.iter().filter(|s| s["cpu"] == cpu).count() as u64;
+        assert_eq!(n, wakes, "CPU {cpu}: threshold 0 keeps every wake-up");
+        assert_eq!(
+            c["rt"]["cpu"],
+            serde_json::json!([cpu]),
+            "pinned to its CPU"
+        );
+    }
+    let at: Vec<i64> = stalls
+        .iter()
+        .map(|s| s["at_ns"].as_i64().unwrap())
+        .collect();
+    assert!(at.windows(2).all(|w| w[0] <= w[1]), "in time order");
+    assert!(at[0] < 0, "the watch starts before cycle 0: {}", at[0]);
+    // stopped once the loop has ended: its last wake-up comes after the last cycle's start
+    let last_cycle = (cycles as i64 - 1) * period_ns;
+    assert!(
+        *at.last().unwrap() >= last_cycle,
+        "the watch runs into the last cycle ({last_cycle} ns): {}",
+        at.last().unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

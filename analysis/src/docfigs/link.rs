@@ -122,21 +122,26 @@ fn stalls(dir: &Path) -> Result<Option<(u64, Vec<Stall>)>> {
     Ok(Some((threshold, list)))
 }
 
-/// What the stall watch saw during missed cycle `k`: the stalls that overlap the cycle's
-/// torque window, from its scheduled wake-up `k·period` to `deadline` after it, each as "CPU c
-/// stalled L ms from +S ms" (S after the scheduled wake-up), or that none was seen.
+/// What the stall watch saw during missed cycle `k`: the longest stall that overlaps the
+/// cycle's torque window (from its scheduled wake-up `k·period` to `deadline` after it; ns, 0
+/// when none), and the stalls, each as "CPU c stalled L ms from +S ms" (S after the scheduled
+/// wake-up), or that none was seen.
 fn stalls_in_cycle(
     k: u64,
     period_ns: u64,
     deadline_ns: u64,
     threshold_ns: u64,
     stalls: &[Stall],
-) -> String {
+) -> (i64, String) {
     let from = (k * period_ns) as i64;
     let to = from + deadline_ns as i64;
-    let seen: Vec<String> = stalls
+    let inside: Vec<&Stall> = stalls
         .iter()
         .filter(|s| s.at_ns < to && s.at_ns + s.late_ns > from)
+        .collect();
+    let longest = inside.iter().map(|s| s.late_ns).max().unwrap_or(0);
+    let seen: Vec<String> = inside
+        .iter()
         .map(|s| {
             format!(
                 "CPU {} stalled {:.2} ms from {:+.2} ms",
@@ -146,11 +151,12 @@ fn stalls_in_cycle(
             )
         })
         .collect();
-    if seen.is_empty() {
+    let text = if seen.is_empty() {
         format!("no stall of {} seen", human(threshold_ns))
     } else {
         seen.join(", ")
-    }
+    };
+    (longest, text)
 }
 
 /// The two tables and the verdict (module docs).
@@ -208,6 +214,11 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
     // (bridge, setting) -> the ratios of the runs that held, in the table's order
     let mut ratios: Vec<((&'static str, String), Vec<f64>)> = Vec::new();
     let mut listed = Vec::new();
+    // the longest stall in each missed cycle's window, over the runs with a stall watch
+    let mut watched: Vec<i64> = Vec::new();
+    // over every cycle of the watched runs that held: (cycles, cycles with a stall inside
+    // their window), the rate a miss would meet one by chance
+    let mut base = (0u64, 0u64);
     // (bridge, setting, period) -> (runs without a miss, runs)
     let mut clean: Vec<(Setup, (usize, usize))> = Vec::new();
     for d in loops {
@@ -282,14 +293,27 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
         };
         clean[i].1.0 += usize::from(m.is_empty());
         clean[i].1.1 += 1;
+        let watch = stalls(d)?;
+        if let (Some((threshold, list)), false) = (&watch, fell) {
+            for k in 0..rep.cycles {
+                let (longest, _) =
+                    stalls_in_cycle(k, r.period_ns(), rep.torque_deadline_ns, *threshold, list);
+                base.0 += 1;
+                base.1 += u64::from(longest > 0);
+            }
+        }
         if !m.is_empty() {
-            let watch = stalls(d)?;
             let deadline = rep.torque_deadline_ns;
             let notes: Vec<Option<String>> = m
                 .iter()
                 .map(|(k, _)| {
                     watch.as_ref().map(|(threshold, list)| {
-                        stalls_in_cycle(*k, r.period_ns(), deadline, *threshold, list)
+                        let (longest, text) =
+                            stalls_in_cycle(*k, r.period_ns(), deadline, *threshold, list);
+                        if !fell {
+                            watched.push(longest);
+                        }
+                        text
                     })
                 })
                 .collect();
@@ -339,6 +363,26 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
         human(shortest),
         at_shortest.join("; ")
     ));
+    if !watched.is_empty() {
+        let with: Vec<i64> = watched.iter().copied().filter(|&l| l > 0).collect();
+        let range = if with.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (the longest stall in each of them: {}–{})",
+                human(*with.iter().min().unwrap_or(&0) as u64),
+                human(*with.iter().max().unwrap_or(&0) as u64)
+            )
+        };
+        s.push_str(&format!(
+            "Missed cycles in the runs with the stall watch that held: {}; with a stall of the machine inside their torque window: {}{range}; of all {} cycles of those runs, {} ({:.1} %) had one.\n",
+            watched.len(),
+            with.len(),
+            base.0,
+            base.1,
+            100.0 * base.1 as f64 / base.0.max(1) as f64
+        ));
+    }
     if listed.is_empty() {
         s.push_str("No cycle of any run missed its deadline.\n");
     } else {
