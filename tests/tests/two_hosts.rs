@@ -532,11 +532,14 @@ fn a_one_second_link_cut_is_a_controller_loss_and_the_controller_returns_bumples
     let cc = &cj["counters"];
     assert_eq!(cc["sessions"], 1, "{cc}");
     // the states it answers while the plant still holds it lost are flagged: it resumes on the
-    // first (and on any other answered before the plant took its torque)
+    // first, and on any other answered before the plant took its torque. How many that is
+    // depends on how soon each direction of the link carries samples again after the cut (1-4
+    // seen across the link), a timing this test does not bound; the bound is the logical one:
+    // only states published while the plant applied its safe state carry the flag
     let resumes = cc["loss_resumes"].as_u64().unwrap();
     assert!(
-        (1..=3).contains(&resumes),
-        "the law was resumed {resumes} times on the return: {cc}"
+        (1..=safe).contains(&resumes),
+        "the law was resumed {resumes} times on the return, over {safe} safe-state cycles: {cc}"
     );
     for k in ["lost_samples", "rejected_samples"] {
         assert_eq!(pj["counters"][k], 0, "plant {k}\n{all}");
