@@ -363,7 +363,11 @@ impl runtime::shell::Process for PlantRun {
 
     fn setup(&mut self) -> Result<runtime::shell::Setup> {
         let cfg = config(&self.cli)?;
-        self.watch_settings = stall_watch(&self.cli)?;
+        self.watch_settings = crate::stalls::from_flags(
+            self.cli.stall_watch_us,
+            self.cli.stall_threshold_us,
+            self.cli.stall_priority,
+        )?;
         let mut need = results_need(&cfg, !self.cli.no_probe);
         if let Some((_, cpus)) = &self.watch_settings {
             need = need.file(
@@ -557,15 +561,7 @@ impl runtime::shell::Process for PlantRun {
             self.cli.out.display()
         );
         if let Some(log) = &self.stall_log {
-            let max = log.cpus.iter().map(|c| c.late_max_ns).max().unwrap_or(0);
-            eprintln!(
-                "plant-proc: stall watch: {} stalls of at least {} µs on CPUs {:?} (every {} µs), the longest {:.3} ms; in stalls.json",
-                log.stalls.len() as u64 + log.cpus.iter().map(|c| c.dropped).sum::<u64>(),
-                log.threshold_ns / 1000,
-                log.cpus.iter().map(|c| c.cpu).collect::<Vec<_>>(),
-                log.interval_ns / 1000,
-                max as f64 / 1e6
-            );
+            eprintln!("plant-proc: {}", log.summary());
         }
     }
 
@@ -580,37 +576,6 @@ impl runtime::shell::Process for PlantRun {
     fn exit(&self, lp: &PlantLoop, _ended: &runtime::shell::Ended) -> Result<bool> {
         Ok(lp.controller_lost())
     }
-}
-
-/// The stall watch's settings and CPUs from `--stall-watch-us`, `--stall-threshold-us` and
-/// `--stall-priority` (`None` when off); the CPUs are this process's affinity set.
-fn stall_watch(cli: &Cli) -> Result<Option<(WatchSettings, Vec<usize>)>, UsageError> {
-    let us = bounded("stall-watch-us", cli.stall_watch_us, 0.0, 1e6, "µs")?;
-    let threshold = bounded("stall-threshold-us", cli.stall_threshold_us, 0.0, 1e6, "µs")?;
-    if !(1..=99).contains(&cli.stall_priority) {
-        return Err(UsageError(format!(
-            "--stall-priority {}: must be 1..=99",
-            cli.stall_priority
-        )));
-    }
-    if us == 0.0 {
-        return Ok(None);
-    }
-    if us < 100.0 {
-        return Err(UsageError(format!(
-            "--stall-watch-us {us}: must be 0 (off) or at least 100 µs"
-        )));
-    }
-    let cpus = runtime::rt::get_affinity()
-        .map_err(|e| UsageError(format!("--stall-watch-us {us}: {e}")))?;
-    Ok(Some((
-        WatchSettings {
-            interval_ns: (us * 1e3).round() as u64,
-            threshold_ns: (threshold * 1e3).round() as u64,
-            priority: cli.stall_priority,
-        },
-        cpus,
-    )))
 }
 
 /// Upper bounds of every file the plant writes (see [`runtime::results`]): its JSON report

@@ -20,6 +20,7 @@ use std::thread::JoinHandle;
 
 use anyhow::{Context, Result};
 use runtime::RtGranted;
+use runtime::cli::{UsageError, bounded};
 use runtime::clock::{SleepOutcome, now_ns, sleep_until_ns};
 use runtime::rt::RtRequest;
 use serde::Serialize;
@@ -69,6 +70,21 @@ pub struct StallLog {
     pub stalls: Vec<Stall>,
 }
 
+impl StallLog {
+    /// One line for the plant's summary: how many stalls, on which CPUs, the longest.
+    pub fn summary(&self) -> String {
+        let max = self.cpus.iter().map(|c| c.late_max_ns).max().unwrap_or(0);
+        format!(
+            "stall watch: {} stalls of at least {} µs on CPUs {:?} (every {} µs), the longest {:.3} ms; in stalls.json",
+            self.stalls.len() as u64 + self.cpus.iter().map(|c| c.dropped).sum::<u64>(),
+            self.threshold_ns / 1000,
+            self.cpus.iter().map(|c| c.cpu).collect::<Vec<_>>(),
+            self.interval_ns / 1000,
+            max as f64 / 1e6
+        )
+    }
+}
+
 /// The settings of a watch.
 #[derive(Debug, Clone, Copy)]
 pub struct WatchSettings {
@@ -78,6 +94,42 @@ pub struct WatchSettings {
     pub threshold_ns: u64,
     /// SCHED_FIFO priority of every thread (1..=99).
     pub priority: u8,
+}
+
+/// The watch's settings and CPUs from the plant's `--stall-watch-us`, `--stall-threshold-us` and
+/// `--stall-priority` (`None` when off), or the one-line error naming the bad value; the CPUs
+/// are the calling thread's affinity set.
+pub fn from_flags(
+    us: f64,
+    threshold_us: f64,
+    priority: u8,
+) -> Result<Option<(WatchSettings, Vec<usize>)>, UsageError> {
+    let us = bounded("stall-watch-us", us, 0.0, 1e6, "µs")?;
+    let threshold = bounded("stall-threshold-us", threshold_us, 0.0, 1e6, "µs")?;
+    if !(1..=99).contains(&priority) {
+        return Err(UsageError(format!(
+            "--stall-priority {}: must be 1..=99",
+            priority
+        )));
+    }
+    if us == 0.0 {
+        return Ok(None);
+    }
+    if us < 100.0 {
+        return Err(UsageError(format!(
+            "--stall-watch-us {us}: must be 0 (off) or at least 100 µs"
+        )));
+    }
+    let cpus = runtime::rt::get_affinity()
+        .map_err(|e| UsageError(format!("--stall-watch-us {us}: {e}")))?;
+    Ok(Some((
+        WatchSettings {
+            interval_ns: (us * 1e3).round() as u64,
+            threshold_ns: (threshold * 1e3).round() as u64,
+            priority,
+        },
+        cpus,
+    )))
 }
 
 /// The next deadline after a wake-up at `wake` for the deadline `sched`: one interval on, or,
