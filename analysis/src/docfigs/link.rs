@@ -436,3 +436,59 @@ pub fn link_table(root: &Path, dir: &str) -> Result<String> {
     ));
     Ok(s)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stall(cpu: u64, at_ms: f64, late_ms: f64) -> Stall {
+        Stall {
+            cpu,
+            at_ns: (at_ms * 1e6) as i64,
+            late_ns: (late_ms * 1e6) as i64,
+        }
+    }
+
+    #[test]
+    fn a_stall_counts_for_a_cycle_only_where_it_overlaps_the_torque_window() {
+        // cycle 3 at 10 ms: its window is [30 ms, 35 ms)
+        let (p, d, thr) = (10_000_000, 5_000_000, 1_000_000);
+        let stalls = [
+            stall(0, 20.0, 9.9), // ends before 30 ms: not inside
+            stall(1, 29.0, 1.5), // began before, still on at 30 ms: inside
+            stall(0, 33.0, 1.2), // inside
+            stall(1, 35.0, 6.0), // begins at the deadline: not inside
+        ];
+        let (longest, text) = stalls_in_cycle(3, p, d, thr, &stalls);
+        assert_eq!(longest, 1_500_000);
+        assert_eq!(
+            text,
+            "CPU 1 stalled 1.50 ms from -1.00 ms, CPU 0 stalled 1.20 ms from +3.00 ms"
+        );
+        let (none, text) = stalls_in_cycle(5, p, d, thr, &stalls);
+        assert_eq!(none, 0);
+        assert!(text.starts_with("no stall of "), "{text}");
+    }
+
+    #[test]
+    fn a_watch_that_dropped_stalls_is_refused_and_no_file_is_no_watch() {
+        let dir =
+            std::env::temp_dir().join(format!("pendulum-rt-link-stalls-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert!(stalls(&dir).unwrap().is_none());
+        let json = |dropped: u64| {
+            format!(
+                r#"{{"interval_ns":1000000,"threshold_ns":1000000,"priority":99,
+                "cpus":[{{"cpu":0,"wakes":10,"late_max_ns":2000000,"dropped":{dropped}}}],
+                "stalls":[{{"cpu":0,"at_ns":-5,"late_ns":2000000}}]}}"#
+            )
+        };
+        std::fs::write(dir.join("stalls.json"), json(0)).unwrap();
+        let (thr, list) = stalls(&dir).unwrap().unwrap();
+        assert_eq!((thr, list.len(), list[0].at_ns), (1_000_000, 1, -5));
+        std::fs::write(dir.join("stalls.json"), json(3)).unwrap();
+        let e = stalls(&dir).err().expect("refused");
+        assert!(format!("{e:#}").contains("3 stalls were not kept"), "{e:#}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
